@@ -1,0 +1,218 @@
+"""The experiment's parameters: one frozen, validated record.
+
+The defaults live in ``config/defaults.yaml`` and the allowed values in
+``config/schema.yaml``, both shipped inside the package. The Snakemake workflow
+validates against the same schema, so the CLI and the workflow accept exactly
+the same configurations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import jsonschema
+import yaml
+
+__all__ = [
+    "DEFAULTS_PATH",
+    "SCHEMA_PATH",
+    "Config",
+    "ConfigError",
+    "load_config",
+    "load_schema",
+    "parse_overrides",
+]
+
+_PACKAGE_DIR = resources.files("coal") / "config"
+DEFAULTS_PATH = Path(str(_PACKAGE_DIR / "defaults.yaml"))
+SCHEMA_PATH = Path(str(_PACKAGE_DIR / "schema.yaml"))
+
+
+class ConfigError(ValueError):
+    """A configuration value that is not allowed; the message names key, value and rule."""
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every parameter of one closed-loop experiment (Sec. V of the paper).
+
+    Field meanings, units and allowed values are documented in
+    ``config/schema.yaml``; the reasons behind the defaults in
+    ``config/defaults.yaml``. Build instances with :func:`load_config` or
+    :meth:`replace`, which validate; the constructor validates as well.
+    """
+
+    grid_size: int
+    sampling_time: float
+    horizon: int
+    state_weight: float
+    input_weight: float
+    setpoint: float
+    initial_state: float
+    input_max: float | None
+    source_max: float | None
+    steps: int
+    bargaining_period: int
+    coalition_lifetime: int
+    pairing: Literal["random", "imbalance", "sequential"]
+    seed: int
+    standing_chi: Literal["index", "zero"]
+    table_cost: Literal["stage", "stage_plus_chi"]
+    polish: bool
+
+    def __post_init__(self) -> None:
+        validate_mapping(dataclasses.asdict(self))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the configuration as a plain, JSON-serialisable dict."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> Config:
+        """Return a validated copy with ``changes`` applied."""
+        merged = {**self.to_dict(), **changes}
+        return _from_mapping(merged)
+
+
+def load_schema() -> dict[str, Any]:
+    """Return the JSON Schema (as a dict) that every configuration must satisfy."""
+    with SCHEMA_PATH.open() as fh:
+        schema: dict[str, Any] = yaml.safe_load(fh)
+    return schema
+
+
+def _describe_rule(error: jsonschema.ValidationError, schema: Mapping[str, Any]) -> str:
+    """Turn a jsonschema error into 'what is allowed' for the user."""
+    rule, arg = error.validator, error.validator_value
+    if rule == "minimum":
+        return f"must be >= {arg}"
+    if rule == "exclusiveMinimum":
+        return f"must be > {arg}"
+    if rule == "maximum":
+        return f"must be <= {arg}"
+    if rule == "enum":
+        return "must be one of " + ", ".join(repr(a) for a in arg)
+    if rule == "type":
+        kinds = [arg] if isinstance(arg, str) else list(arg)
+        names = ["null" if k == "null" else f"a {k}" for k in kinds]
+        return "must be " + " or ".join(names)
+    return error.message
+
+
+def validate_mapping(values: Mapping[str, Any]) -> None:
+    """Check a raw configuration mapping against the schema.
+
+    Raises
+    ------
+    ConfigError
+        On the first offending key, naming the key, its value and what is allowed.
+    """
+    schema = load_schema()
+    props: Mapping[str, Any] = schema["properties"]
+    unknown = sorted(set(values) - set(props))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key {unknown[0]!r} (value {values[unknown[0]]!r}); "
+            f"allowed keys: {', '.join(sorted(props))}"
+        )
+    missing = sorted(set(props) - set(values))
+    if missing:
+        raise ConfigError(f"config key {missing[0]!r} is missing; {props[missing[0]]['description']}")
+    for key in props:  # schema order, so the first error is deterministic
+        value = values[key]
+        # JSON Schema lets NaN through every bound; the experiment never wants it.
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"config key {key!r} = {value!r} is not allowed: must be a finite number")
+        sub_errors = list(jsonschema.Draft202012Validator(props[key]).iter_errors(value))
+        if sub_errors:
+            err = sub_errors[0]
+            raise ConfigError(
+                f"config key {key!r} = {value!r} is not allowed: {_describe_rule(err, props[key])} "
+                f"({props[key]['description']})"
+            )
+
+
+def _coerce(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Normalise validated values to the field types (e.g. 10.0 -> 10 for integers)."""
+    out = dict(values)
+    for f in dataclasses.fields(Config):
+        v = out[f.name]
+        if f.type == "int" and isinstance(v, float):
+            out[f.name] = int(v)
+        elif f.type in ("float", "float | None") and isinstance(v, int) and not isinstance(v, bool):
+            out[f.name] = float(v)
+    return out
+
+
+def _from_mapping(values: Mapping[str, Any]) -> Config:
+    validate_mapping(values)
+    return Config(**_coerce(values))
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open() as fh:
+            data = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"config file {str(path)!r} must hold a mapping of keys to values, "
+            f"not a {type(data).__name__}"
+        )
+    return data
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """Parse ``KEY=VALUE`` strings; each VALUE is read as YAML (so ``null``, ``4``, ``0.5``).
+
+    Raises
+    ------
+    ConfigError
+        If an item has no ``=`` or its value is not valid YAML.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"override {item!r} must have the form KEY=VALUE")
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"override {item!r}: value {raw!r} is not valid YAML") from exc
+    return out
+
+
+def load_config(
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> Config:
+    """Build a validated :class:`Config`.
+
+    Parameters
+    ----------
+    path
+        Optional YAML file whose keys replace the packaged defaults. It may be
+        partial; a full file (such as the one the workflow writes) also works.
+    overrides
+        Key/value pairs applied last, e.g. from ``coal run --set``.
+
+    Returns
+    -------
+    Config
+        The resolved, validated parameter set.
+    """
+    values = _read_yaml(DEFAULTS_PATH)
+    if path is not None:
+        values.update(_read_yaml(Path(path)))
+    if overrides:
+        values.update(overrides)
+    return _from_mapping(values)
