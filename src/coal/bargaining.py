@@ -134,8 +134,20 @@ def bargain(
     J12 = chi12 + sol12.cost  # eq. (5)
     if rule == "coo":
         # eq. (12): form the coalition iff J12* <= J1* + J2*
-        return BargainingEvent(step, rule, p1.key, p2.key, link, J1, J2, J12, chi1, chi2, chi12,
-                               merged=bool(J12 <= J1 + J2))
+        return BargainingEvent(
+            step,
+            rule,
+            p1.key,
+            p2.key,
+            link,
+            J1,
+            J2,
+            J12,
+            chi1,
+            chi2,
+            chi12,
+            merged=bool(J12 <= J1 + J2),
+        )
     if rule == "cir":
         phi1, phi2 = shapley(J1, J2, J12)
         # eq. (14): both players must be offered no more than they could achieve alone
@@ -143,9 +155,24 @@ def bargain(
         in_p1 = np.isin(np.array(sol12.nodes), p1.key)
         own1 = float(sol12.node_cost[in_p1].sum()) + 0.5 * chi12
         own2 = float(sol12.node_cost[~in_p1].sum()) + 0.5 * chi12
-        return BargainingEvent(step, rule, p1.key, p2.key, link, J1, J2, J12, chi1, chi2, chi12,
-                               merged=merged, phi1=phi1, phi2=phi2,
-                               side_payment1=phi1 - own1, side_payment2=phi2 - own2)
+        return BargainingEvent(
+            step,
+            rule,
+            p1.key,
+            p2.key,
+            link,
+            J1,
+            J2,
+            J12,
+            chi1,
+            chi2,
+            chi12,
+            merged=merged,
+            phi1=phi1,
+            phi2=phi2,
+            side_payment1=phi1 - own1,
+            side_payment2=phi2 - own2,
+        )
     raise ValueError(f"unknown bargaining rule {rule!r}; allowed: 'coo', 'cir'")
 
 
@@ -175,6 +202,7 @@ def pair_players(
     list of (p1, p2, link)
         ``p1`` is the player holding the smaller node; ``link`` the network link
         over which the pair would connect.
+
     """
     candidates = player_links(structure, links)
     if pairing == "random":

@@ -33,28 +33,62 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--scheme", required=True, choices=SCHEMES, help="control scheme")
     run.add_argument(
-        "--cost", choices=COST_INDICES, default=None,
+        "--cost",
+        choices=COST_INDICES,
+        default=None,
         help="cooperation-cost index for coo/cir: a = (|P1|+|P2|)^2, b = n_l1 + n_l2 + 1",
     )
     run.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
     run.add_argument(
-        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
         help="override one parameter, e.g. --set horizon=12 (repeatable)",
     )
     run.add_argument("--out", metavar="FILE", required=True, help="where to write the result JSON")
     run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+
+    seeds = sub.add_parser(
+        "seeds",
+        help="run a scheme once per pairing seed and write a JSON summary of the costs",
+        description="Run one scheme for each pairing seed (controllers compiled once) and "
+        "write the per-seed accumulated costs, their mean and spread.",
+    )
+    seeds.add_argument("--scheme", required=True, choices=SCHEMES, help="control scheme")
+    seeds.add_argument("--cost", choices=COST_INDICES, default=None, help="cost index for coo/cir")
+    seeds.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
+    seeds.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
+        help="override one parameter (repeatable)",
+    )
+    seeds.add_argument(
+        "--seeds",
+        metavar="N",
+        type=int,
+        nargs="+",
+        required=True,
+        help="pairing seeds, e.g. --seeds 0 1 2",
+    )
+    seeds.add_argument(
+        "--out", metavar="FILE", required=True, help="where to write the summary JSON"
+    )
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``coal`` command; returns the exit status."""
     args = _parser().parse_args(argv)
+    if args.command == "seeds":
+        return _seeds(args)
     try:
         config = load_config(args.config, parse_overrides(args.overrides))
-        if args.scheme in ("coo", "cir") and args.cost is None:
-            raise ConfigError(f"--cost is required for --scheme {args.scheme}: one of a, b")
-        if args.scheme in ("cen", "dec") and args.cost is not None:
-            raise ConfigError(f"--cost {args.cost} is not allowed with --scheme {args.scheme}")
+        _check_cost(args.scheme, args.cost)
         bar = None
         if sys.stderr.isatty() and not args.no_progress:
             from tqdm import tqdm
@@ -76,6 +110,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(with chi {result.accumulated_cost_with_chi:.6g}) over {config.steps} steps -> {args.out}"
     )
     return 0
+
+
+def _seeds(args: argparse.Namespace) -> int:
+    import json
+
+    from coal.results import atomic_write_text
+    from coal.sweep import seed_summary
+
+    try:
+        config = load_config(args.config, parse_overrides(args.overrides))
+        if any(s < 0 for s in args.seeds):
+            raise ConfigError(f"--seeds {args.seeds} is not allowed: seeds must be >= 0")
+        _check_cost(args.scheme, args.cost)
+        summary = seed_summary(config, args.scheme, args.cost, args.seeds)
+    except (ConfigError, SolverError) as exc:
+        print(f"coal: error: {exc}", file=sys.stderr)
+        return 2
+    atomic_write_text(args.out, json.dumps(summary, indent=1) + "\n")
+    print(
+        f"{args.scheme.upper()}({args.cost}) over {len(args.seeds)} seeds: mean "
+        f"{summary['mean']:.6g}, std {summary['std']:.3g} -> {args.out}"
+    )
+    return 0
+
+
+def _check_cost(scheme: str, cost: str | None) -> None:
+    if scheme in ("coo", "cir") and cost is None:
+        raise ConfigError(f"--cost is required for --scheme {scheme}: one of a, b")
+    if scheme in ("cen", "dec") and cost is not None:
+        raise ConfigError(f"--cost {cost} is not allowed with --scheme {scheme}")
 
 
 if __name__ == "__main__":  # pragma: no cover

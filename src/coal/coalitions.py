@@ -37,6 +37,7 @@ class Coalition:
         Enabled data links ``(i, j)``, ``i < j``, connecting ``nodes``.
     formed_at
         Step of the player's last merger; ``None`` for a singleton.
+
     """
 
     nodes: frozenset[int]
@@ -98,7 +99,9 @@ def dissolve_expired(structure: Structure, step: int, lifetime: int) -> Structur
     return _canonical(out)
 
 
-def player_links(structure: Sequence[Coalition], links: Iterable[Link]) -> list[tuple[int, int, Link]]:
+def player_links(
+    structure: Sequence[Coalition], links: Iterable[Link]
+) -> list[tuple[int, int, Link]]:
     """Network links that join two different players, as ``(player_a, player_b, link)``.
 
     Player indices refer to positions in ``structure``; ``player_a < player_b``.
@@ -119,6 +122,7 @@ def spanning_tree(nodes: Iterable[int], links: Iterable[Link]) -> frozenset[Link
     ------
     ValueError
         If ``nodes`` are not connected by ``links``.
+
     """
     members = set(nodes)
     adj: dict[int, list[int]] = {i: [] for i in members}

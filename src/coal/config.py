@@ -111,6 +111,7 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
     ------
     ConfigError
         On the first offending key, naming the key, its value and what is allowed.
+
     """
     schema = load_schema()
     props: Mapping[str, Any] = schema["properties"]
@@ -122,12 +123,16 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
         )
     missing = sorted(set(props) - set(values))
     if missing:
-        raise ConfigError(f"config key {missing[0]!r} is missing; {props[missing[0]]['description']}")
+        raise ConfigError(
+            f"config key {missing[0]!r} is missing; {props[missing[0]]['description']}"
+        )
     for key in props:  # schema order, so the first error is deterministic
         value = values[key]
         # JSON Schema lets NaN through every bound; the experiment never wants it.
         if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError(f"config key {key!r} = {value!r} is not allowed: must be a finite number")
+            raise ConfigError(
+                f"config key {key!r} = {value!r} is not allowed: must be a finite number"
+            )
         sub_errors = list(jsonschema.Draft202012Validator(props[key]).iter_errors(value))
         if sub_errors:
             err = sub_errors[0]
@@ -179,6 +184,7 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     ------
     ConfigError
         If an item has no ``=`` or its value is not valid YAML.
+
     """
     out: dict[str, Any] = {}
     for item in items:
@@ -209,6 +215,7 @@ def load_config(
     -------
     Config
         The resolved, validated parameter set.
+
     """
     values = _read_yaml(DEFAULTS_PATH)
     if path is not None:

@@ -41,7 +41,14 @@ from numpy.typing import NDArray
 
 from coal.network import FlowNetwork
 
-__all__ = ["ActiveSetPolisher", "MPCSolution", "PlayerMPC", "QPData", "SolverError", "clarabel_settings"]
+__all__ = [
+    "ActiveSetPolisher",
+    "MPCSolution",
+    "PlayerMPC",
+    "QPData",
+    "SolverError",
+    "clarabel_settings",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -71,10 +78,15 @@ class SolverError(RuntimeError):
         Closed-loop step, when known (filled in by the simulation).
     scheme
         Control scheme, when known.
+
     """
 
     def __init__(
-        self, nodes: tuple[int, ...], status: str, step: int | None = None, scheme: str | None = None
+        self,
+        nodes: tuple[int, ...],
+        status: str,
+        step: int | None = None,
+        scheme: str | None = None,
     ) -> None:
         self.nodes, self.status, self.step, self.scheme = nodes, status, step, scheme
         where = "" if step is None else f" at step {step}"
@@ -139,6 +151,7 @@ class MPCSolution:
         Interior-point iterations.
     polished
         Whether the polished point was accepted.
+
     """
 
     nodes: tuple[int, ...]
@@ -175,6 +188,7 @@ class PlayerMPC:
         Polish every solution on its active set (see module docstring).
     solver_settings
         Overrides of :data:`DEFAULT_SOLVER_SETTINGS`.
+
     """
 
     def __init__(
@@ -230,7 +244,12 @@ class PlayerMPC:
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         self.qp = self._compile()
         self._solver = clarabel.DefaultSolver(
-            self.qp.P, self.qp.c, self.qp.A, self.qp.b0, self.qp.cones, clarabel_settings(solver_settings)
+            self.qp.P,
+            self.qp.c,
+            self.qp.A,
+            self.qp.b0,
+            self.qp.cones,
+            clarabel_settings(solver_settings),
         )
         self._polisher = ActiveSetPolisher(self.qp)
         self.n_solves = 0
@@ -279,6 +298,7 @@ class PlayerMPC:
         ------
         SolverError
             If Clarabel does not report ``Solved``.
+
         """
         x0 = np.asarray(x0, dtype=float)
         b = self.qp.b(x0)
@@ -365,7 +385,9 @@ class ActiveSetPolisher:
         self._lower_row = A.row
         self._diag = np.arange(k0 + A.nnz, k0 + A.nnz + rows_b)
         # csc built from the position of each entry, so its .data order maps back to ours.
-        pos = sp.csc_matrix((np.arange(1, r.size + 1, dtype=float), (r, c)), shape=(n + rows_b,) * 2)
+        pos = sp.csc_matrix(
+            (np.arange(1, r.size + 1, dtype=float), (r, c)), shape=(n + rows_b,) * 2
+        )
         self._perm = pos.data.astype(np.int64) - 1
         self._K = pos
         self._n = n

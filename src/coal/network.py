@@ -35,6 +35,7 @@ class Flow:
         Node the water enters, or ``None`` for the external sink.
     upper
         Upper bound on the flow (``inf`` for none); the lower bound is 0.
+
     """
 
     owner: int
@@ -71,6 +72,7 @@ class FlowNetwork:
         Diagonal of the state matrix (``A_i`` of eq. (1)); ones for integrators.
     positions
         Optional ``(row, col)`` drawing position of each node, for plots.
+
     """
 
     n_nodes: int
@@ -91,8 +93,10 @@ class FlowNetwork:
             raise ValueError(f"a has {len(self.a)} entries, expected n_nodes = {self.n_nodes}")
         nodes = range(self.n_nodes)
         for f in self.flows:
-            if f.owner not in nodes or (f.src is not None and f.src not in nodes) or (
-                f.dst is not None and f.dst not in nodes
+            if (
+                f.owner not in nodes
+                or (f.src is not None and f.src not in nodes)
+                or (f.dst is not None and f.dst not in nodes)
             ):
                 raise ValueError(f"flow {f} refers to a node outside 0..{self.n_nodes - 1}")
             if f.src is not None and f.src != f.owner:
@@ -180,6 +184,7 @@ def grid_network(
     -------
     FlowNetwork
         The grid, with ``G*G`` nodes, ``4G(G-1) + 2`` flows and ``2G(G-1)`` links.
+
     """
     if not isinstance(grid_size, int | np.integer) or grid_size < 2:
         raise ValueError(f"grid_size must be an integer >= 2, got {grid_size!r}")

@@ -78,6 +78,7 @@ class SimulationResult:
     solver
         Counters: QPs solved, cvxpy compilations, the most QPs of any one step,
         polished solutions rejected.
+
     """
 
     scheme: str

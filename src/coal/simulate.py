@@ -23,7 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coal import __name__ as _pkg
-from coal.bargaining import COST_INDICES, BargainingEvent, bargain, chi_merger, chi_standing, pair_players
+from coal.bargaining import (
+    COST_INDICES,
+    BargainingEvent,
+    bargain,
+    chi_merger,
+    chi_standing,
+    pair_players,
+)
 from coal.coalitions import Coalition, Structure, dissolve_expired, merge, singletons
 from coal.config import Config, ConfigError
 from coal.mpc import MPCSolution, PlayerMPC, SolverError
@@ -62,6 +69,24 @@ class ControllerBank:
         self.n_solves = 0
         self.max_solves_per_step = 0
 
+    #: Config keys that change the plant or a player's QP; the rest only drive the loop.
+    MPC_KEYS = (
+        "grid_size",
+        "sampling_time",
+        "input_max",
+        "source_max",
+        "horizon",
+        "state_weight",
+        "input_weight",
+        "setpoint",
+        "polish",
+    )
+
+    def compatible(self, config: Config, solver_settings: Mapping[str, Any] | None = None) -> bool:
+        """Whether this bank's controllers are valid for ``config``."""
+        same = all(getattr(self.config, k) == getattr(config, k) for k in self.MPC_KEYS)
+        return same and dict(solver_settings or {}) == self.solver_settings
+
     @property
     def n_compilations(self) -> int:
         """Number of distinct players compiled so far (each exactly once)."""
@@ -73,8 +98,14 @@ class ControllerBank:
         if mpc is None:
             c = self.config
             mpc = PlayerMPC(
-                self.network, key, c.horizon, c.state_weight, c.input_weight, c.setpoint,
-                polish=c.polish, solver_settings=self.solver_settings,
+                self.network,
+                key,
+                c.horizon,
+                c.state_weight,
+                c.input_weight,
+                c.setpoint,
+                polish=c.polish,
+                solver_settings=self.solver_settings,
             )
             self.controllers[key] = mpc
         return mpc
@@ -109,7 +140,9 @@ def _check_scheme(scheme: str, cost: str | None) -> None:
                 f"{', '.join(COST_INDICES)}"
             )
     elif cost is not None:
-        raise ConfigError(f"cost {cost!r} is not allowed for scheme {scheme!r}: it takes no cost index")
+        raise ConfigError(
+            f"cost {cost!r} is not allowed for scheme {scheme!r}: it takes no cost index"
+        )
 
 
 def simulate(
@@ -120,6 +153,7 @@ def simulate(
     initial_structure: Structure | None = None,
     solver_settings: Mapping[str, Any] | None = None,
     progress: Callable[[int], None] | None = None,
+    bank: ControllerBank | None = None,
 ) -> SimulationResult:
     """Run one closed-loop experiment.
 
@@ -138,6 +172,9 @@ def simulate(
         Clarabel setting overrides (e.g. ``{'max_iter': 1}`` to force a fault).
     progress
         Called with the step index after each step.
+    bank
+        Compiled controllers to reuse, e.g. across pairing seeds. It must have
+        been built for the same plant and MPC parameters as ``config``.
 
     Returns
     -------
@@ -149,10 +186,16 @@ def simulate(
     SolverError
         If any QP is not solved to optimality; the message names the scheme,
         the step and the player.
+
     """
     _check_scheme(scheme, cost)
-    network = network_from_config(config)
-    bank = ControllerBank(network, config, solver_settings)
+    if bank is None:
+        bank = ControllerBank(network_from_config(config), config, solver_settings)
+    elif not bank.compatible(config, solver_settings):
+        raise ValueError("bank was built for other plant or MPC parameters than config")
+    network = bank.network
+    solves0, compiled0, rejected0 = bank.n_solves, bank.n_compilations, bank.polish_rejected
+    bank.max_solves_per_step = 0
     M, T, c = network.n_nodes, config.steps, config
     coalitional = scheme in ("coo", "cir")
 
@@ -221,10 +264,10 @@ def simulate(
         accumulated_cost=accumulated,
         accumulated_cost_with_chi=accumulated + float(coop.sum()),
         solver={
-            "qp_solves": bank.n_solves,
-            "compilations": bank.n_compilations,
+            "qp_solves": bank.n_solves - solves0,
+            "compilations": bank.n_compilations - compiled0,
             "max_qp_solves_per_step": bank.max_solves_per_step,
-            "polish_rejected": bank.polish_rejected,
+            "polish_rejected": bank.polish_rejected - rejected0,
         },
         version=_version(),
     )
@@ -250,7 +293,13 @@ def _bargaining_round(
         sol12 = bank.solve(merger_key, x)
         event = bargain(
             scheme,  # type: ignore[arg-type]
-            k, p1, p2, link, sol1, sol2, sol12,
+            k,
+            p1,
+            p2,
+            link,
+            sol1,
+            sol2,
+            sol12,
             chi1=chi_standing(cost, p1, c.standing_chi),  # type: ignore[arg-type]
             chi2=chi_standing(cost, p2, c.standing_chi),  # type: ignore[arg-type]
             chi12=chi_merger(cost, p1, p2),  # type: ignore[arg-type]
