@@ -89,18 +89,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = load_config(args.config, parse_overrides(args.overrides))
         _check_cost(args.scheme, args.cost)
-        bar = None
         if sys.stderr.isatty() and not args.no_progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=config.steps, desc=args.scheme, unit="step", leave=False)
-        try:
-            result = simulate(
-                config, args.scheme, args.cost, progress=(lambda _k: bar.update()) if bar else None
-            )
-        finally:
-            if bar is not None:
-                bar.close()
+            with tqdm(total=config.steps, desc=args.scheme, unit="step", leave=False) as bar:
+
+                def tick(_k: int) -> None:
+                    bar.update()
+
+                result = simulate(config, args.scheme, args.cost, progress=tick)
+        else:
+            result = simulate(config, args.scheme, args.cost)
     except (ConfigError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2

@@ -64,7 +64,7 @@ Structure = tuple[Coalition, ...]
 
 
 def singletons(n_nodes: int) -> Structure:
-    """The decentralized structure: every agent its own player."""
+    """Return the decentralized structure: every agent its own player."""
     return tuple(Coalition(frozenset({i})) for i in range(n_nodes))
 
 
@@ -116,7 +116,7 @@ def player_links(
 
 
 def spanning_tree(nodes: Iterable[int], links: Iterable[Link]) -> frozenset[Link]:
-    """A breadth-first spanning tree of ``nodes`` over ``links``.
+    """Return a breadth-first spanning tree of ``nodes`` over ``links``.
 
     Raises
     ------

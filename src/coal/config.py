@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import jsonschema
 import yaml
@@ -86,9 +86,9 @@ def load_schema() -> dict[str, Any]:
     return schema
 
 
-def _describe_rule(error: jsonschema.ValidationError, schema: Mapping[str, Any]) -> str:
+def _describe_rule(error: jsonschema.ValidationError) -> str:
     """Turn a jsonschema error into 'what is allowed' for the user."""
-    rule, arg = error.validator, error.validator_value
+    rule, arg = error.validator, cast(Any, error.validator_value)
     if rule == "minimum":
         return f"must be >= {arg}"
     if rule == "exclusiveMinimum":
@@ -99,7 +99,7 @@ def _describe_rule(error: jsonschema.ValidationError, schema: Mapping[str, Any])
         return "must be one of " + ", ".join(repr(a) for a in arg)
     if rule == "type":
         kinds = [arg] if isinstance(arg, str) else list(arg)
-        names = ["null" if k == "null" else f"a {k}" for k in kinds]
+        names = ["null" if k == "null" else ("an " if k[0] in "aeiou" else "a ") + k for k in kinds]
         return "must be " + " or ".join(names)
     return error.message
 
@@ -137,7 +137,7 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
         if sub_errors:
             err = sub_errors[0]
             raise ConfigError(
-                f"config key {key!r} = {value!r} is not allowed: {_describe_rule(err, props[key])} "
+                f"config key {key!r} = {value!r} is not allowed: {_describe_rule(err)} "
                 f"({props[key]['description']})"
             )
 

@@ -149,7 +149,7 @@ class FlowNetwork:
         return tuple(frozenset(s) for s in nb)
 
     def flows_of(self, nodes: frozenset[int] | set[int]) -> NDArray[np.int64]:
-        """Indices of the flows owned by ``nodes``, in global order (``u_p`` of Sec. III)."""
+        """Return the indices of the flows owned by ``nodes`` (``u_p``, Sec. III)."""
         return np.flatnonzero(np.isin(self.owner, sorted(nodes)))
 
     def step(self, x: FloatArray, u: FloatArray) -> FloatArray:
