@@ -34,10 +34,12 @@ settings.register_profile(
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
-#: A 3x3 grid, short horizon and few steps: every scheme runs in well under a second.
-#: The pump is unbounded and q >> r, so coalitions do form and dissolve within 12 steps.
+#: A 3x3 grid, short horizon and few steps: every scheme runs in about a second.
+#: The pump is unbounded; q = 30 makes the cooperation costs matter, so coalitions
+#: form, are refused and dissolve within 12 steps, and indices (a) and (b) differ.
 SMALL = {
     "grid_size": 3,
+    "state_weight": 30.0,
     "horizon": 5,
     "steps": 12,
     "coalition_lifetime": 4,
