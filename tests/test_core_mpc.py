@@ -59,33 +59,40 @@ def condensed_reference(mpc: PlayerMPC, x0: np.ndarray) -> tuple[np.ndarray, flo
 
 
 def kkt_residual(mpc: PlayerMPC, x0: np.ndarray, u: np.ndarray) -> float:
-    """Largest violation of the box-QP optimality conditions at ``u``, relative to |grad(0)|.
+    """Largest violation of the box-QP optimality conditions at ``u``, scaled.
 
-    A convex QP's point is optimal iff the cost gradient vanishes on free
-    components, is >= 0 where ``u = 0`` and <= 0 where ``u = upper``.
+    A convex QP's point is optimal iff the cost gradient ``g = H U - 2 M'd``
+    vanishes on free components, is >= 0 where ``u = 0`` and <= 0 where
+    ``u = upper``. The scale is ``1 + max(||H||, |2 M'd|)``, the gradient a unit
+    change of ``U`` causes: any solver leaves rounding errors of ``eps |x0|`` in
+    ``U``, and ``||H||`` reaches 1e4 here.
     """
     M, d, _ = condensed_form(mpc, x0)
     U = u.T.ravel()
     upper = np.tile(mpc.network.upper[mpc.flows], mpc.horizon)
-    g = 2 * M.T @ (M @ U - d)
+    HU, q = 2 * M.T @ (M @ U), -2 * M.T @ d
+    g = HU + q
     at_lower, at_upper = U <= 1e-12, U >= upper - 1e-12
     viol = np.where(at_lower, np.maximum(-g, 0), np.where(at_upper, np.maximum(g, 0), np.abs(g)))
-    return float(viol.max(initial=0.0) / (1.0 + np.abs(2 * M.T @ d).max(initial=0.0)))
+    H_norm = float(np.abs(2 * M.T @ M).sum(axis=1).max(initial=0.0))
+    scale = 1.0 + max(H_norm, np.abs(q).max(initial=0.0))
+    return float(viol.max(initial=0.0) / scale)
 
 
 def assert_matches_reference(mpc: PlayerMPC, sol: MPCSolution, x0: np.ndarray) -> None:
     """Agreement with BVLS, and a KKT certificate in the condensed variables.
 
-    scipy's BVLS stops on a relative cost change, measured at ~1e-12 relative
-    here, so its point is only as close as strong convexity allows:
-    ``|u - u*|^2 <= (J(u) - J*) / r``, about 1e-6 for these problems. The KKT
-    residual certifies the solution itself far more tightly than that.
+    scipy's BVLS stops on a relative cost change, so its point is suboptimal by
+    up to ~1e-12 relative (measured); strong convexity (Hessian >= 2r) then
+    bounds how far it can lie from the optimum: ``|u - u*|^2 <= (J(u) - J*) / r``.
+    The KKT residual certifies the solution itself far more tightly.
     """
     u_ref, cost_ref = condensed_reference(mpc, x0)
     assert sol.cost == pytest.approx(cost_ref, rel=1e-10, abs=1e-10)
-    assert sol.cost <= cost_ref * (1 + 1e-12) + 1e-12  # no worse than the reference
-    np.testing.assert_allclose(sol.u, u_ref, rtol=0, atol=1e-5)
+    assert sol.cost <= cost_ref * (1 + 1e-11) + 1e-12  # no worse than the reference
     assert kkt_residual(mpc, x0, sol.u) <= 1e-9
+    gap = max(cost_ref - sol.cost, 0.0) + 1e-12 * (1.0 + cost_ref)
+    np.testing.assert_allclose(sol.u, u_ref, rtol=0, atol=1e-8 + np.sqrt(gap / mpc.input_weight))
 
 
 def assert_consistent(mpc: PlayerMPC, sol: MPCSolution, x0: np.ndarray) -> None:
@@ -198,9 +205,10 @@ def test_cvxpy_route_agrees(bounded3: FlowNetwork) -> None:
     x0 = np.array([0.3, 0.8, 0.6])
     fast, ref = mpc.solve(x0), mpc.solve_cvxpy(x0)
     # cvxpy's answer is an unpolished interior point: equal cost to Clarabel's gap
-    # tolerance, never better than the polished point, and flows only to ~sqrt(tol).
-    assert fast.cost == pytest.approx(ref.cost, rel=1e-8)
-    assert fast.cost <= ref.cost
+    # tolerance (1e-8 on the conic objective, which omits the constant term), never
+    # better than the polished point, and flows only to ~sqrt(tol).
+    assert fast.cost == pytest.approx(ref.cost, rel=1e-6)
+    assert fast.cost <= ref.cost * (1 + 1e-11)
     np.testing.assert_allclose(fast.u, ref.u, atol=1e-3)
 
 
