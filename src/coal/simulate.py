@@ -16,7 +16,7 @@ per node, neither bargains.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Hashable, Mapping
 from typing import Any
 
 import numpy as np
@@ -33,7 +33,7 @@ from coal.bargaining import (
 )
 from coal.coalitions import Coalition, Structure, dissolve_expired, merge, singletons
 from coal.config import Config, ConfigError
-from coal.mpc import MPCSolution, PlayerMPC, SolverError
+from coal.mpc import CompiledQP, MPCSolution, PlayerMPC, SolverError
 from coal.network import FlowNetwork, grid_network
 from coal.results import SimulationResult
 
@@ -44,15 +44,18 @@ FloatArray = NDArray[np.float64]
 
 
 def network_from_config(config: Config) -> FlowNetwork:
-    """The plant of the experiment: the paper's grid with the configured bounds."""
+    """Return the plant of the experiment: the paper's grid with the configured bounds."""
     return grid_network(config.grid_size, config.sampling_time, config.input_max, config.source_max)
 
 
 class ControllerBank:
-    """Every player's MPC, compiled on first use and cached by node set.
+    """Every player's MPC, built on first use and cached by node set.
 
-    It also enforces that no QP is solved twice in one step: within a step,
-    a player's solution is computed once and then reused.
+    Players whose QPs are identical (same ``A_p``, ``B_p`` and bounds, e.g. two
+    interior nodes, or two horizontal pairs in the same rows of the grid) share
+    one cvxpy compilation and one Clarabel solver, so a distinct player costs at
+    most one compilation. The bank also enforces that no QP is solved twice in
+    one step: within a step, a player's solution is computed once and then reused.
     """
 
     def __init__(
@@ -64,6 +67,8 @@ class ControllerBank:
         self.network, self.config = network, config
         self.solver_settings = dict(solver_settings or {})
         self.controllers: dict[tuple[int, ...], PlayerMPC] = {}
+        # Compiled QPs by structure: players with identical QPs share one compilation.
+        self._compiled: dict[Hashable, CompiledQP] = {}
         self._step: int | None = None
         self._memo: dict[tuple[int, ...], MPCSolution] = {}
         self.n_solves = 0
@@ -89,11 +94,16 @@ class ControllerBank:
 
     @property
     def n_compilations(self) -> int:
-        """Number of distinct players compiled so far (each exactly once)."""
+        """Number of cvxpy compilations so far: one per distinct QP structure, never more."""
+        return len(self._compiled)
+
+    @property
+    def n_players(self) -> int:
+        """Distinct players built so far; structurally identical ones share a compilation."""
         return len(self.controllers)
 
     def controller(self, key: tuple[int, ...]) -> PlayerMPC:
-        """The MPC of player ``key``, compiling it on first use."""
+        """Return the MPC of player ``key``, building it on first use."""
         mpc = self.controllers.get(key)
         if mpc is None:
             c = self.config
@@ -106,6 +116,7 @@ class ControllerBank:
                 c.setpoint,
                 polish=c.polish,
                 solver_settings=self.solver_settings,
+                shared=self._compiled,
             )
             self.controllers[key] = mpc
         return mpc
@@ -195,6 +206,7 @@ def simulate(
         raise ValueError("bank was built for other plant or MPC parameters than config")
     network = bank.network
     solves0, compiled0, rejected0 = bank.n_solves, bank.n_compilations, bank.polish_rejected
+    players0 = bank.n_players
     bank.max_solves_per_step = 0
     M, T, c = network.n_nodes, config.steps, config
     coalitional = scheme in ("coo", "cir")
@@ -238,7 +250,7 @@ def simulate(
             network.owner, weights=c.input_weight * u**2, minlength=M
         )
         if coalitional:
-            coop[k] = sum(chi_standing(cost, p, "index") for p in structure)  # type: ignore[arg-type]
+            coop[k] = sum(chi_standing(cost, p, "index") for p in structure)  # type: ignore[arg-type,misc]
         for p in structure:
             players[k, list(p.nodes)] = min(p.nodes)
         links.append(sorted(link for p in structure for link in p.links))
@@ -266,6 +278,7 @@ def simulate(
         solver={
             "qp_solves": bank.n_solves - solves0,
             "compilations": bank.n_compilations - compiled0,
+            "players": bank.n_players - players0,
             "max_qp_solves_per_step": bank.max_solves_per_step,
             "polish_rejected": bank.polish_rejected - rejected0,
         },
