@@ -155,6 +155,67 @@ def test_bad_config_file_is_refused(
 
 
 @pytest.mark.usefixtures("no_simulation")
+@pytest.mark.parametrize(
+    ("content", "must"),
+    [
+        pytest.param(
+            b"1: 2\nfoo: 3\n",
+            ("unknown config key",),
+            marks=pytest.mark.xfail(
+                strict=True,
+                raises=TypeError,
+                reason="bug: validate_mapping sorts the unknown keys, which raises TypeError "
+                "(a traceback) when a YAML file mixes integer and string keys",
+            ),
+            id="mixed-key-types",
+        ),
+        pytest.param(
+            b"\xff\xfe horizon: 3\n",
+            ("bad.yaml",),
+            marks=pytest.mark.xfail(
+                strict=True,
+                raises=UnicodeDecodeError,
+                reason="bug: _read_yaml catches OSError and YAMLError but not "
+                "UnicodeDecodeError, so a non-UTF-8 config file ends in a traceback",
+            ),
+            id="not-utf8",
+        ),
+        pytest.param(b"? [1, 2]\n: 3\n", ("not valid YAML",), id="unhashable-key"),
+        pytest.param(b"horizon: {a: 1}\n", ("'horizon'", "integer"), id="mapping-value"),
+    ],
+)
+def test_odd_config_file_is_refused(
+    content: bytes, must: tuple[str, ...], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg, out_file = tmp_path / "bad.yaml", tmp_path / "r.json"
+    cfg.write_bytes(content)
+    rc, out, err = _cli(
+        ["run", "--scheme", "dec", "--config", str(cfg), "--out", str(out_file)], capsys
+    )
+    _assert_refused(rc, out, err, must, out_file)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=OSError,
+    reason="bug: an --out that cannot be written (a directory, or below a regular file) is "
+    "not checked; the run simulates, then result.to_json raises OSError with a traceback",
+)
+@pytest.mark.parametrize("where", ["directory", "below-a-file"])
+def test_unwritable_out_is_refused(
+    where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "d").mkdir()
+    (tmp_path / "f").write_text("")
+    out = tmp_path / ("d" if where == "directory" else "f/r.json")
+    argv = ["run", "--scheme", "dec", "--set", "grid_size=2", "--set", "steps=1"]
+    rc, _, err = _cli([*argv, "--out", str(out)], capsys)
+    assert rc != 0 and "Traceback" not in err
+    assert "--out" in err and str(out) in err
+    assert sorted(os.listdir(tmp_path)) == ["d", "f"] and not os.listdir(tmp_path / "d")
+
+
+@pytest.mark.usefixtures("no_simulation")
 @pytest.mark.parametrize(("args", "must"), BAD_ARGUMENTS)
 def test_bad_command_line_is_refused(
     args: list[str], must: tuple[str, ...], tmp_path: Path, capsys: pytest.CaptureFixture[str]
