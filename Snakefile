@@ -1,0 +1,37 @@
+# Reproduces Section V of Fele, Maestre & Camacho, "Coalitional control: a
+# bottom-up approach" (ACC 2015, doi:10.1109/ACC.2015.7171966).
+#
+#   snakemake -j2                         # everything: Table I, Fig. 1, Fig. 2, checks
+#   snakemake -j2 --config horizon=12     # change an experiment parameter
+#   snakemake -j1 calibration             # the calibration notebook (not in the default target)
+#
+# Experiment parameters: src/coal/config/defaults.yaml (shared with `coal run`);
+# workflow settings: config/workflow.yaml. Both are validated before any job runs.
+#
+# `snakemake --lint` asks for a conda environment or container per rule: addressed
+# instead by environment.lock, which pins (with hashes) the one venv every rule runs in.
+
+configfile: "src/coal/config/defaults.yaml"
+configfile: "config/workflow.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/notebooks.smk"
+include: "workflow/rules/check.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        "results/check.json",
+        "results/claims.json",
+        "results/readme_table1.md",
+        "results/table1.json",
+        "figures/states.png",
+        "figures/states.pdf",
+        "figures/coalitions.png",
+        "figures/coalitions.pdf",
+        "results/notebooks/table1.html",
+        "results/notebooks/fig_states.html",
+        "results/notebooks/fig_coalitions.html",

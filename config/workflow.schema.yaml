@@ -1,0 +1,29 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: coal workflow settings
+description: >
+  Keys of config/workflow.yaml. The experiment keys are validated separately
+  against src/coal/config/schema.yaml; a key that belongs to neither schema is
+  refused before any job runs.
+type: object
+additionalProperties: false
+required: [pairing_seeds, n_snapshots, calibration_quick]
+properties:
+  pairing_seeds:
+    description: "Random-pairing seeds behind the COO/CIR means of Table I (at least one, no repeats)."
+    type: array
+    items:
+      type: integer
+      minimum: 0
+    minItems: 1
+    uniqueItems: true
+    default: [0, 1, 2, 3, 4]
+  n_snapshots:
+    description: "Number of evenly spaced grid snapshots in figures/coalitions.{png,pdf}."
+    type: integer
+    minimum: 1
+    maximum: 24
+    default: 8
+  calibration_quick:
+    description: "Run notebooks/calibration.ipynb in its quick mode (rule `calibration` only)."
+    type: boolean
+    default: false

@@ -1,0 +1,157 @@
+"""The reference check: every reproduced Table I number within its tolerance.
+
+``python -m coal.check --table results/table1.json --references references.yaml
+--md results/check.md --json results/check.json`` compares the reproduced
+value of each entry of ``references.yaml`` with the published one, using the
+values of the references file (not the copy inside the table, which could be
+stale). It writes a human-readable report and a JSON verdict, and exits 1,
+naming every entry out of tolerance, when any is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from coal.results import atomic_write_text
+from coal.tables import Reference, load_references, read_table1
+
+__all__ = ["Comparison", "compare", "main", "report_markdown"]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One reference against its reproduced value.
+
+    Attributes
+    ----------
+    label
+        Table label, e.g. ``'COO(b)'``.
+    paper, source, tolerance
+        From the references file.
+    reproduced
+        From the table; ``None`` if the table has no such entry.
+    rel_diff
+        ``(reproduced - paper) / paper``; ``None`` if there is no reproduced value.
+    passed
+        ``|rel_diff| <= tolerance`` (false when the value is missing or not finite).
+
+    """
+
+    label: str
+    paper: float
+    source: str
+    tolerance: float
+    reproduced: float | None
+    rel_diff: float | None
+    passed: bool
+
+    def message(self) -> str:
+        """One line saying why the entry failed (or that it passed)."""
+        if self.reproduced is None:
+            return f"{self.label}: no reproduced value in the table"
+        if self.rel_diff is None or not math.isfinite(self.rel_diff):
+            return f"{self.label}: reproduced value {self.reproduced!r} is not a finite number"
+        verdict = "" if self.passed else " out of tolerance:"
+        return (
+            f"{self.label}:{verdict} reproduced {self.reproduced:.4g} vs paper "
+            f"{self.paper:.4g} ({self.source}), relative difference {100 * self.rel_diff:+.2f} % "
+            f"{'within' if self.passed else 'exceeds'} ± {100 * self.tolerance:.2f} %"
+        )
+
+
+def compare(
+    rows: Sequence[Mapping[str, Any]], references: Mapping[str, Reference]
+) -> list[Comparison]:
+    """Compare each reference with the table row of the same label.
+
+    Returns
+    -------
+    list of Comparison
+        One per reference, in references-file order.
+
+    """
+    by_label = {str(r["label"]): r for r in rows}
+    out = []
+    for label, ref in references.items():
+        row = by_label.get(label)
+        value = None if row is None else row.get("reproduced")
+        if value is None:
+            out.append(Comparison(label, ref.value, ref.source, ref.tolerance, None, None, False))
+            continue
+        value = float(value)
+        rel = (value - ref.value) / ref.value
+        ok = math.isfinite(rel) and abs(rel) <= ref.tolerance
+        out.append(Comparison(label, ref.value, ref.source, ref.tolerance, value, rel, ok))
+    return out
+
+
+def report_markdown(comparisons: Sequence[Comparison], table: str, references: str) -> str:
+    """Return the human-readable report of :func:`compare`."""
+    failed = [c for c in comparisons if not c.passed]
+    head = "PASS" if not failed else f"FAIL ({len(failed)} of {len(comparisons)} out of tolerance)"
+    lines = [
+        "# Reference check",
+        "",
+        f"**{head}**: `{table}` against `{references}`.",
+        "",
+        "| Entry | Paper | Source | Reproduced | Rel. diff. | Tolerance | Result |",
+        "|---|---:|---|---:|---:|---:|:---:|",
+    ]
+    for c in comparisons:
+        repro = "missing" if c.reproduced is None else f"{c.reproduced:.5g}"
+        diff = "—" if c.rel_diff is None else f"{100 * c.rel_diff:+.2f} %"
+        lines.append(
+            f"| {c.label} | {c.paper:.4g} | {c.source} | {repro} | {diff} | "
+            f"± {100 * c.tolerance:.2f} % | {'pass' if c.passed else '**FAIL**'} |"
+        )
+    if failed:
+        lines += ["", "Out of tolerance:", ""] + [f"- {c.message()}" for c in failed]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns 0 if every entry is within tolerance, 1 if not, 2 on bad input."""
+    p = argparse.ArgumentParser(
+        prog="python -m coal.check",
+        description="Compare the reproduced Table I with the published values.",
+    )
+    p.add_argument("--table", required=True, help="results/table1.json")
+    p.add_argument("--references", required=True, help="references.yaml")
+    p.add_argument("--md", required=True, help="where to write the Markdown report")
+    p.add_argument("--json", required=True, help="where to write the JSON verdict")
+    args = p.parse_args(argv)
+    try:
+        refs = load_references(args.references)
+        rows = read_table1(args.table)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"coal.check: error: {exc}", file=sys.stderr)
+        return 2
+    comparisons = compare(rows, refs)
+    failed = [c for c in comparisons if not c.passed]
+    atomic_write_text(args.md, report_markdown(comparisons, args.table, args.references))
+    verdict = {
+        "passed": not failed,
+        "failed": [c.label for c in failed],
+        "entries": [asdict(c) for c in comparisons],
+    }
+    atomic_write_text(args.json, json.dumps(verdict, indent=1) + "\n")
+    for c in comparisons:
+        print(f"coal.check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
+    if failed:
+        print(
+            "coal.check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
+            file=sys.stderr,
+        )
+        return 1
+    print(f"coal.check: all {len(comparisons)} entries within tolerance")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

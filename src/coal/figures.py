@@ -1,0 +1,263 @@
+"""The paper's two figures, drawn from simulation results.
+
+* :func:`plot_states` is Fig. 1: the 16 state trajectories under each scheme.
+* :func:`plot_coalitions` is Fig. 2: snapshots of the grid under COO(b) with
+  the enabled links and the coalitions, and the number of enabled links per step.
+
+Figures use the Agg backend and are saved by :func:`save_figure` with the
+metadata that carries a date or a version removed, so that a rerun writes
+byte-identical PNG and PDF files; each file is written to a temporary name and
+renamed, so an interrupted run never leaves a truncated figure.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from coal.network import grid_network
+from coal.results import SimulationResult
+
+__all__ = [
+    "coalitions_at",
+    "describe_coalitions",
+    "describe_states",
+    "plot_coalitions",
+    "plot_states",
+    "save_figure",
+    "snapshot_steps",
+]
+
+#: Metadata that would otherwise embed a version string or a creation date.
+_METADATA = {
+    "png": {"Software": None},
+    "pdf": {"Creator": None, "Producer": None, "CreationDate": None},
+}
+
+
+def plot_states(results: Sequence[SimulationResult]) -> Figure:
+    """Fig. 1: the evolution of every node's level under each scheme, one panel per scheme.
+
+    Lines are coloured by the node's distance (in hops) from the source, the
+    quantity the paper relates to the steady-state error.
+
+    Parameters
+    ----------
+    results
+        The runs to show, in panel order (the paper: CEN, DEC, COO(a), COO(b)).
+
+    Returns
+    -------
+    Figure
+        One axis per result; time in units of ``k * Ts``.
+
+    """
+    if not results:
+        raise ValueError("plot_states needs at least one result")
+    fig, axes = plt.subplots(
+        1,
+        len(results),
+        figsize=(3.2 * len(results), 3.2),
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
+    G = int(results[0].config["grid_size"])
+    net = grid_network(G)
+    hops = np.array([r + c for r, c in net.positions])
+    cmap = plt.get_cmap("viridis")
+    norm = matplotlib.colors.Normalize(vmin=0, vmax=max(int(hops.max()), 1))
+    for ax, res in zip(axes[0], results, strict=True):
+        if int(res.config["grid_size"]) != G:
+            raise ValueError("plot_states: all results must share grid_size")
+        t = np.arange(res.states.shape[0]) * float(res.config["sampling_time"])
+        for i in range(res.states.shape[1]):
+            ax.plot(t, res.states[:, i], color=cmap(norm(hops[i])), lw=1.0)
+        ax.axhline(float(res.config["setpoint"]), color="k", ls="--", lw=0.8, label="setpoint")
+        ax.set_title(res.label)
+        ax.set_xlabel("time (k·Ts)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("level $x_i$")
+    axes[0, 0].legend(loc="lower right", fontsize=8)
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=axes[0].tolist(), label="hops from the source", shrink=0.9)
+    return fig
+
+
+def describe_states(results: Sequence[SimulationResult], tol: float = 0.01) -> str:
+    """Return one sentence per run: nodes that end near the set-point, and the error vs distance.
+
+    Parameters
+    ----------
+    results
+        Runs as given to :func:`plot_states`.
+    tol
+        A node "reaches" the set-point when ``|x_i(T) - x-bar| <= tol``.
+
+    """
+    lines = []
+    for res in results:
+        net = grid_network(int(res.config["grid_size"]))
+        hops = np.array([r + c for r, c in net.positions], dtype=float)
+        err = np.abs(res.states[-1] - float(res.config["setpoint"]))
+        near = [i for i in range(len(err)) if err[i] <= tol]
+        corr = float(np.corrcoef(hops, err)[0, 1]) if np.ptp(err) > 0 else float("nan")
+        lines.append(
+            f"{res.label}: {len(near)} of {len(err)} nodes end within {tol} of the set-point "
+            f"(nodes {near}); final error max {err.max():.3g}, mean {err.mean():.3g}; "
+            f"correlation of the final error with the hops from the source {corr:+.2f}."
+        )
+    return "\n".join(lines)
+
+
+def describe_coalitions(result: SimulationResult) -> str:
+    """Return a sentence on how the number of enabled links evolves (the paper: it fades)."""
+    n = result.n_enabled_links
+    peak = int(n.argmax())
+    sizes = [np.bincount(row).max() for row in result.players]
+    merged = sum(e.merged for e in result.events)
+    return (
+        f"{result.label}: {len(result.events)} bargaining events, {merged} mergers; "
+        f"enabled links {int(n[0])} at k = 0, peak {int(n[peak])} at k = {peak}, "
+        f"{int(n[-1])} at the last step k = {len(n) - 1}; largest coalition "
+        f"{int(max(sizes))} nodes, at the last step {int(sizes[-1])}."
+    )
+
+
+def snapshot_steps(n_steps: int, n_snapshots: int) -> list[int]:
+    """Evenly spaced steps ``0 ... n_steps - 1`` for the coalition snapshots, without repeats."""
+    if n_steps < 1 or n_snapshots < 1:
+        raise ValueError(f"need n_steps >= 1 and n_snapshots >= 1, got {n_steps}, {n_snapshots}")
+    steps = np.unique(np.round(np.linspace(0, n_steps - 1, n_snapshots)).astype(int))
+    return [int(s) for s in steps]
+
+
+def coalitions_at(result: SimulationResult, step: int) -> dict[int, list[int]]:
+    """Return the players at ``step``: label (smallest node) -> sorted nodes."""
+    out: dict[int, list[int]] = {}
+    for node, label in enumerate(result.players[step]):
+        out.setdefault(int(label), []).append(node)
+    return out
+
+
+def plot_coalitions(result: SimulationResult, steps: Sequence[int]) -> Figure:
+    """Fig. 2: grid snapshots of the coalitions, and the number of enabled links per step.
+
+    Parameters
+    ----------
+    result
+        A coalitional run (the paper: COO(b)).
+    steps
+        Steps to draw, each in ``0 ... T - 1``.
+
+    Returns
+    -------
+    Figure
+        A row (or two) of grid snapshots, then the enabled-link count over time.
+
+    """
+    T = result.players.shape[0]
+    bad = [s for s in steps if not 0 <= s < T]
+    if bad or not steps:
+        raise ValueError(f"snapshot steps {list(steps)} must be non-empty and within 0..{T - 1}")
+    G = int(result.config["grid_size"])
+    net = grid_network(G)
+    pos = np.array([(c, -r) for r, c in net.positions], dtype=float)  # x = column, y = -row
+    nrows = -(-len(steps) // 6)  # at most 6 snapshots per row, rows filled evenly
+    ncols = -(-len(steps) // nrows)
+    fig = plt.figure(figsize=(2.1 * ncols, 2.1 * nrows + 2.2), layout="constrained")
+    gs = fig.add_gridspec(nrows + 1, ncols, height_ratios=[1.0] * nrows + [0.9])
+    colours = plt.get_cmap("tab10")
+    for idx, k in enumerate(steps):
+        ax = fig.add_subplot(gs[idx // ncols, idx % ncols])
+        _draw_snapshot(ax, result, int(k), pos, net.links, colours)
+    ax = fig.add_subplot(gs[nrows, :])
+    n_links = result.n_enabled_links
+    t = np.arange(T)
+    ax.step(t, n_links, where="post", color="C0", label="enabled links")
+    ax.plot(list(steps), n_links[list(steps)], "o", color="C3", ms=4, label="snapshots")
+    ax.set_xlabel("step k")
+    ax.set_ylabel("enabled links")
+    ax.set_xlim(0, T)  # step k holds its value on [k, k + 1)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Coalitions under {result.label}")
+    return fig
+
+
+def _draw_snapshot(
+    ax: Axes,
+    result: SimulationResult,
+    k: int,
+    pos: NDArray[np.float64],
+    links: Sequence[tuple[int, int]],
+    colours: matplotlib.colors.Colormap,
+) -> None:
+    enabled = set(map(tuple, result.links[k]))
+    label = result.players[k]
+    for i, j in links:
+        on = (i, j) in enabled
+        ax.plot(
+            pos[[i, j], 0],
+            pos[[i, j], 1],
+            color=colours(int(label[i]) % 10) if on else "0.85",
+            lw=3.0 if on else 0.8,
+            zorder=1,
+        )
+    sizes = np.bincount(label, minlength=len(label))
+    for i, (x, y) in enumerate(pos):
+        alone = sizes[label[i]] == 1
+        ax.scatter(
+            x,
+            y,
+            s=90,
+            zorder=2,
+            edgecolors="0.3",
+            c="white" if alone else [colours(int(label[i]) % 10)],
+        )
+    ax.scatter(pos[0, 0] - 0.45, pos[0, 1] + 0.45, marker="v", s=30, c="C0", zorder=3)
+    ax.scatter(pos[-1, 0] + 0.45, pos[-1, 1] - 0.45, marker="v", s=30, c="C0", zorder=3)
+    ax.set_title(f"k = {k}: {len(enabled)} links", fontsize=9)
+    ax.set_xlim(pos[:, 0].min() - 0.7, pos[:, 0].max() + 0.7)
+    ax.set_ylim(pos[:, 1].min() - 0.7, pos[:, 1].max() + 0.7)
+    ax.set_aspect("equal")
+    ax.axis("off")
+
+
+def save_figure(fig: Figure, png: str | Path, pdf: str | Path, dpi: int = 150) -> None:
+    """Save ``fig`` as PNG and PDF, atomically and byte-reproducibly, then close it."""
+    try:
+        for path, fmt in ((Path(png), "png"), (Path(pdf), "pdf")):
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
+            _atomic_write_bytes(path, buf.getvalue())
+    finally:
+        plt.close(fig)
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

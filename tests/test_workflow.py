@@ -1,0 +1,457 @@
+"""The Snakemake workflow, end to end, in temporary copies of the repository.
+
+The committed ``results/`` and ``figures/`` are never touched: every run happens
+in a copy, with ``PYTHONPATH`` pointing at the copy's ``src`` so that the copy's
+code is what runs. The whole workflow runs once with the default configuration
+(the reference check must pass); interruption, determinism and failure tests use
+a small configuration and a subset of the targets, to keep the suite to a few
+minutes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+
+from coal.check import compare
+from coal.figures import snapshot_steps
+from coal.notebook import ParameterError, require_file, require_files, require_int
+from coal.tables import MAX_TOLERANCE, inject_markdown, load_references
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+JUPYTER = Path(sys.prefix) / "share" / "jupyter"
+TIMEOUT = 1200
+
+#: A short experiment: enough to exercise every rule, far from the paper's numbers,
+#: so these runs target everything except the reference check and the claims.
+SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]"]
+SMALL_TARGETS = ["table1", "fig_states", "fig_coalitions"]
+IGNORE = shutil.ignore_patterns(
+    ".git",
+    ".venv",
+    ".snakemake",
+    "results",
+    "figures",
+    "__pycache__",
+    ".*_cache",
+    ".hypothesis",
+    "*.egg-info",
+)
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _copy_repo(dst: Path) -> Path:
+    shutil.copytree(REPO, dst, ignore=IGNORE)
+    return dst
+
+
+def _env(root: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SNAKEMAKE")}
+    env["PYTHONPATH"] = str(root / "src")
+    env["JUPYTER_PATH"] = str(JUPYTER)
+    return env
+
+
+def _snakemake(root: Path, *args: str, check: bool = False) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run(
+        [PY, "-m", "snakemake", *args],
+        cwd=root,
+        env=_env(root),
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    if check and proc.returncode != 0:
+        pytest.fail(
+            f"snakemake {' '.join(args)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+        )
+    return proc
+
+
+def _planned_jobs(proc: subprocess.CompletedProcess[str]) -> dict[str, int]:
+    """Rule -> job count from the 'Job stats' table of a dry run."""
+    out = proc.stdout + proc.stderr
+    if "Nothing to be done" in out:
+        return {}
+    m = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\ntotal", out, re.S)
+    assert m, f"no job stats in:\n{out[-3000:]}"
+    return {rule: int(n) for rule, n in (line.split() for line in m.group(1).splitlines())}
+
+
+def _digests(root: Path) -> dict[str, str]:
+    """sha256 of every result JSON, table and figure (not logs, benchmarks or notebooks)."""
+    files = [
+        *root.glob("results/**/*.json"),
+        *root.glob("results/table1.*"),
+        *root.glob("figures/*.png"),
+        *root.glob("figures/*.pdf"),
+    ]
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(set(files))
+        if "benchmarks" not in p.parts
+    }
+
+
+def _interrupt(root: Path, sig: signal.Signals) -> None:
+    """Start the small workflow, kill its whole process group with ``sig`` mid-run."""
+    proc = subprocess.Popen(
+        [PY, "-m", "snakemake", "-j2", *SMALL, "--", *SMALL_TARGETS],
+        cwd=root,
+        env=_env(root),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 600
+    while not list(root.glob("results/sim/*.json")):  # at least one job done, others running
+        assert proc.poll() is None, "the workflow ended before it could be interrupted"
+        assert time.monotonic() < deadline, "no simulation finished within 600 s"
+        time.sleep(0.2)
+    time.sleep(1.0)
+    os.killpg(proc.pid, sig)
+    proc.wait(timeout=300)
+    assert proc.returncode != 0, "the interrupted run claims success"
+    assert not (root / "results/table1.json").exists()
+
+
+# ---------------------------------------------------------------- fast unit tests
+
+
+def test_references_file_is_well_formed() -> None:
+    refs = load_references(REPO / "references.yaml")
+    assert set(refs) == {"CEN", "DEC", "COO(a)", "COO(b)"}
+    assert {r.source for r in refs.values()} == {"Table I, ACC 2015"}
+    assert [r.value for r in refs.values()] == [1.40e4, 4.68e4, 1.51e4, 1.46e4]
+    assert all(0 < r.tolerance <= MAX_TOLERANCE for r in refs.values())
+
+
+def test_references_refuse_a_loose_tolerance(tmp_path: Path) -> None:
+    data = yaml.safe_load((REPO / "references.yaml").read_text())
+    data["table1"]["DEC"]["tolerance"] = 0.03
+    (tmp_path / "r.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"'DEC'.*tolerance = 0.03 is not allowed"):
+        load_references(tmp_path / "r.yaml")
+
+
+@pytest.mark.parametrize("label", ["CEN", "DEC", "COO(a)", "COO(b)"])
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_check_fails_on_a_two_percent_error(label: str, direction: float) -> None:
+    refs = load_references(REPO / "references.yaml")
+    rows = [{"label": k, "reproduced": r.value} for k, r in refs.items()]
+    assert all(c.passed for c in compare(rows, refs))
+    for row in rows:
+        if row["label"] == label:
+            row["reproduced"] *= 1 + direction * (0.02 + 1e-9)
+    failed = [c for c in compare(rows, refs) if not c.passed]
+    assert [c.label for c in failed] == [label]
+    assert label in failed[0].message() and "out of tolerance" in failed[0].message()
+
+
+def test_check_fails_on_a_missing_entry() -> None:
+    refs = load_references(REPO / "references.yaml")
+    rows = [{"label": "CEN", "reproduced": refs["CEN"].value}]
+    assert [c.label for c in compare(rows, refs) if not c.passed] == ["DEC", "COO(a)", "COO(b)"]
+
+
+def test_inject_markdown_replaces_only_between_markers() -> None:
+    doc = "a\n<!-- table1:start -->\nold\n<!-- table1:end -->\nb\n"
+    new = inject_markdown(doc, "| x |\n")
+    assert new == "a\n<!-- table1:start -->\n| x |\n<!-- table1:end -->\nb\n"
+    assert inject_markdown(new, "| x |\n") == new
+    with pytest.raises(ValueError, match="exactly once"):
+        inject_markdown("no markers", "x")
+
+
+def test_notebook_parameter_checks_name_parameter_value_and_rule(tmp_path: Path) -> None:
+    with pytest.raises(
+        ParameterError, match=r"'n_snapshots' = 'many' is not allowed: must be an integer >= 1"
+    ):
+        require_int("n_snapshots", "many", minimum=1)
+    with pytest.raises(ParameterError, match=r"'n_snapshots' = True"):
+        require_int("n_snapshots", True, minimum=1)
+    with pytest.raises(ParameterError, match=r"'sim' = 5 is not allowed: must be a path"):
+        require_file("sim", 5, suffix=".json")
+    with pytest.raises(ParameterError, match="must be an existing file"):
+        require_file("sim", str(tmp_path / "nope.json"), suffix=".json")
+    with pytest.raises(ParameterError, match="exactly the keys cen, dec"):
+        require_files("sims", {"cen": "x.json"}, ["cen", "dec"])
+
+
+def test_snapshot_steps_are_sorted_unique_and_in_range() -> None:
+    assert snapshot_steps(50, 8) == [0, 7, 14, 21, 28, 35, 42, 49]
+    assert snapshot_steps(3, 8) == [0, 1, 2]
+    with pytest.raises(ValueError):
+        snapshot_steps(0, 3)
+
+
+def test_workflow_lint_is_clean_of_unaddressed_issues() -> None:
+    proc = _snakemake(REPO, "--lint")
+    out = proc.stdout + proc.stderr
+    # Addressed, not fixed: the environment is pinned by environment.lock for the
+    # whole workflow, so no rule declares a conda/container environment.
+    issues = [
+        line
+        for line in re.findall(r"^\s*\* (.*)$", out, re.M)
+        if "conda" not in line.lower() and "container" not in line.lower()
+    ]
+    assert not issues, out
+
+
+# ---------------------------------------------------------------- the full workflow
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    root = _copy_repo(tmp_path_factory.mktemp("full") / "repo")
+    _snakemake(root, "-j2", check=True)
+    yield root
+
+
+@pytest.mark.slow
+def test_default_workflow_passes_the_reference_check(full_run: Path) -> None:
+    verdict = json.loads((full_run / "results/check.json").read_text())
+    assert verdict["passed"], (full_run / "results/check.md").read_text()
+    assert (full_run / "results/check.md").read_text().count("| pass |") == 4
+    for artifact in (
+        "results/table1.csv",
+        "results/table1.md",
+        "results/claims.json",
+        "figures/states.pdf",
+        "figures/coalitions.pdf",
+        "results/notebooks/table1.ipynb",
+        "results/notebooks/fig_states.html",
+    ):
+        assert (full_run / artifact).stat().st_size > 0, artifact
+    readme = (full_run / "README.md").read_text()
+    block = readme.split("<!-- table1:start -->")[1].split("<!-- table1:end -->")[0]
+    assert block.strip() == (full_run / "results/table1.md").read_text().strip()
+
+
+@pytest.mark.slow
+def test_results_record_no_timestamps(full_run: Path) -> None:
+    stamp = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d")
+    for p in full_run.glob("results/**/*.json"):
+        assert not stamp.search(p.read_text()), p
+    for p in full_run.glob("results/notebooks/*.ipynb"):
+        assert not stamp.search(p.read_text()), p
+
+
+@pytest.mark.slow
+def test_second_dry_run_has_nothing_to_do(full_run: Path) -> None:
+    assert _planned_jobs(_snakemake(full_run, "-n")) == {}
+
+
+@pytest.mark.slow
+def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None:
+    (full_run / "src/coal/figures.py").touch()
+    assert _planned_jobs(_snakemake(full_run, "-n")) == {
+        "fig_states": 1,
+        "fig_coalitions": 1,
+        "all": 1,
+    }
+    (full_run / "src/coal/check.py").touch()
+    assert set(_planned_jobs(_snakemake(full_run, "-n"))) == {
+        "fig_states",
+        "fig_coalitions",
+        "check",
+        "all",
+    }
+    (full_run / "src/coal/mpc.py").touch()
+    jobs = _planned_jobs(_snakemake(full_run, "-n"))
+    assert jobs["sim"] == 6 and jobs["seeds"] == 4
+    assert {"table1", "check", "claims", "readme", "fig_states", "fig_coalitions"} <= set(jobs)
+    # a changed parameter reruns the runs that use it, and what depends on them
+    jobs = _planned_jobs(_snakemake(full_run, "-n", "--touch", "-j1"))
+    _snakemake(full_run, "--touch", "-j1", check=True)
+    assert _planned_jobs(_snakemake(full_run, "-n")) == {}
+    jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "n_snapshots=4"))
+    assert set(jobs) == {"fig_coalitions", "all"}
+    jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "horizon=12"))
+    assert jobs["sim"] == 6 and jobs["seeds"] == 4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", ["CEN", "DEC", "COO(a)", "COO(b)"])
+def test_perturbed_result_fails_the_check_naming_the_entry(
+    full_run: Path, tmp_path: Path, label: str
+) -> None:
+    table = json.loads((full_run / "results/table1.json").read_text())
+    refs = load_references(full_run / "references.yaml")
+    for row in table["rows"]:
+        if row["label"] == label:
+            away = 1.0 if row["reproduced"] >= refs[label].value else -1.0
+            row["reproduced"] *= 1 + 0.02 * away  # a 2 % error, away from the paper
+    (tmp_path / "table1.json").write_text(json.dumps(table))
+    proc = subprocess.run(
+        [
+            PY,
+            "-m",
+            "coal.check",
+            "--table",
+            str(tmp_path / "table1.json"),
+            "--references",
+            str(full_run / "references.yaml"),
+            "--md",
+            str(tmp_path / "check.md"),
+            "--json",
+            str(tmp_path / "check.json"),
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(full_run),
+        timeout=120,
+    )
+    assert proc.returncode == 1
+    assert f"out of tolerance: {label}" in proc.stderr
+    assert json.loads((tmp_path / "check.json").read_text())["failed"] == [label]
+    assert "**FAIL**" in (tmp_path / "check.md").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("override", "named"),
+    [
+        ("horizon=-1", "horizon"),
+        ("horizon=2.5", "horizon"),
+        ("grid_size=1", "grid_size"),
+        ("pairing=round_robin", "pairing"),
+        ("setpoint=.nan", "setpoint"),
+        ("horizn=12", "horizn"),
+        ("pairing_seeds=[-1]", "pairing_seeds"),
+        ("n_snapshots=0", "n_snapshots"),
+    ],
+)
+def test_invalid_config_fails_before_any_job(full_run: Path, override: str, named: str) -> None:
+    before = _digests(full_run)
+    mtimes = {p: p.stat().st_mtime_ns for p in full_run.glob("results/sim/*.json")}
+    proc = _snakemake(full_run, "-j2", "--forcerun", "sim", "--config", override)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    assert "invalid configuration" in out and named in out, out[-3000:]
+    assert "rule sim" not in out and "Building DAG" not in out
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+    assert _digests(full_run) == before
+
+
+# ---------------------------------------------------------------- determinism and faults
+
+
+@pytest.fixture(scope="module")
+def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """A clean small run with one job at a time: the reference for the others."""
+    root = _copy_repo(tmp_path_factory.mktemp("j1") / "repo")
+    _snakemake(root, "-j1", *SMALL, "--", *SMALL_TARGETS, check=True)
+    digests = _digests(root)
+    assert "results/table1.json" in digests and "figures/coalitions.png" in digests
+    return digests
+
+
+@pytest.mark.slow
+def test_j1_and_j2_give_byte_identical_results(small_clean: dict[str, str], tmp_path: Path) -> None:
+    root = _copy_repo(tmp_path / "repo")
+    _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+    assert _digests(root) == small_clean
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_interrupted_run_then_rerun_equals_a_clean_run(
+    small_clean: dict[str, str], tmp_path: Path, sig: signal.Signals
+) -> None:
+    root = _copy_repo(tmp_path / "repo")
+    _interrupt(root, sig)
+    if sig == signal.SIGKILL:
+        # A hard kill leaves Snakemake's lock behind; the documented recovery.
+        _snakemake(root, "--unlock", check=True)
+    _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+    assert _digests(root) == small_clean
+    assert _planned_jobs(_snakemake(root, "-n", *SMALL, "--", *SMALL_TARGETS)) == {}
+
+
+@pytest.mark.slow
+def test_failing_notebook_keeps_its_executed_copy_and_no_artifact(
+    small_clean: dict[str, str], tmp_path: Path
+) -> None:
+    root = _copy_repo(tmp_path / "repo")
+    nb_path = root / "notebooks/fig_coalitions.ipynb"
+    nb = json.loads(nb_path.read_text())
+    nb["cells"].append(
+        {
+            "cell_type": "code",
+            "execution_count": None,
+            "id": "deliberate-failure",
+            "metadata": {},
+            "outputs": [],
+            "source": ["raise RuntimeError('deliberate failure after the figure was saved')"],
+        }
+    )
+    nb_path.write_text(json.dumps(nb))
+    proc = _snakemake(root, "-j2", *SMALL, "--", "fig_coalitions")
+    assert proc.returncode != 0
+    executed = root / "results/notebooks/fig_coalitions.ipynb"
+    assert "deliberate failure after the figure was saved" in executed.read_text()
+    for artifact in (
+        "figures/coalitions.png",
+        "figures/coalitions.pdf",
+        "results/notebooks/fig_coalitions.html",
+    ):
+        assert not (root / artifact).exists(), artifact
+    assert not list((root / "figures").glob(".*.tmp"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["-p", "n_snapshots", "many"],
+            "'n_snapshots' = 'many' is not allowed: must be an integer",
+        ),
+        (["-p", "n_snapshots", "2.5"], "'n_snapshots' = 2.5 is not allowed: must be an integer"),
+        (["-p", "sim", "5"], "'sim' = 5 is not allowed: must be a path"),
+    ],
+)
+def test_notebook_parameter_of_the_wrong_type_fails_clearly(
+    full_run: Path, tmp_path: Path, args: list[str], message: str
+) -> None:
+    good = {
+        "sim": "results/sim/coo_b.json",
+        "n_snapshots": "4",
+        "out_png": str(tmp_path / "c.png"),
+        "out_pdf": str(tmp_path / "c.pdf"),
+    }
+    cmd = [
+        PY,
+        "-m",
+        "papermill",
+        "notebooks/fig_coalitions.ipynb",
+        str(tmp_path / "out.ipynb"),
+        "-k",
+        "coal",
+        "--no-progress-bar",
+    ]
+    for name, value in good.items():
+        cmd += ["-p", name, value]
+    cmd += args  # the later value wins
+    proc = subprocess.run(
+        cmd, cwd=full_run, env=_env(full_run), capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode != 0
+    assert "ParameterError" in proc.stderr and message in proc.stderr, proc.stderr[-3000:]
+    assert not (tmp_path / "c.png").exists()

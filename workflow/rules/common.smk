@@ -1,0 +1,230 @@
+# Configuration, validation and helpers shared by every rule.
+#
+# The experiment's parameters come from the package defaults (the same file that
+# `coal run` reads), the workflow-only keys from config/workflow.yaml, and both
+# can be overridden with `--config KEY=VALUE`. Everything is validated here, at
+# parse time, so a bad value fails before any job runs.
+
+import ast
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import yaml
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+PKG = Path("src/coal")
+EXPERIMENT_SCHEMA = PKG / "config" / "schema.yaml"
+WORKFLOW_SCHEMA = Path("config/workflow.schema.yaml")
+REFERENCES = "references.yaml"
+
+# Every job runs the Python that runs Snakemake (the venv's), never whatever
+# `python` happens to be first on PATH.
+PY = shlex.quote(sys.executable)
+
+_EXPERIMENT_KEYS = list(yaml.safe_load(EXPERIMENT_SCHEMA.read_text())["properties"])
+_WORKFLOW_KEYS = list(yaml.safe_load(WORKFLOW_SCHEMA.read_text())["properties"])
+
+
+def _validate_config(cfg):
+    """Validate the merged config; raise WorkflowError naming the first bad key."""
+    unknown = sorted(set(cfg) - set(_EXPERIMENT_KEYS) - set(_WORKFLOW_KEYS))
+    workflow_part = {k: v for k, v in cfg.items() if k not in _EXPERIMENT_KEYS}
+    experiment_part = {k: v for k, v in cfg.items() if k in _EXPERIMENT_KEYS}
+    try:
+        # The schema's own message names the offending key (additionalProperties: false).
+        validate(workflow_part, str(WORKFLOW_SCHEMA.resolve()))
+        validate(experiment_part, str(EXPERIMENT_SCHEMA.resolve()))
+    except WorkflowError as exc:
+        hint = ""
+        if unknown:
+            allowed = ", ".join(sorted([*_EXPERIMENT_KEYS, *_WORKFLOW_KEYS]))
+            hint = f"\nunknown config key {unknown[0]!r}; allowed keys: {allowed}"
+        raise WorkflowError(f"invalid configuration: {exc}{hint}") from None
+    # The package's own check adds what JSON Schema cannot say (NaN, inf) and the
+    # same wording as `coal run`.
+    sys.path.insert(0, str(Path("src").resolve()))
+    try:
+        from coal.config import ConfigError, validate_mapping
+
+        validate_mapping(experiment_part)
+    except ConfigError as exc:
+        raise WorkflowError(f"invalid configuration: {exc}") from None
+    finally:
+        sys.path.pop(0)
+    return experiment_part
+
+
+def _typed(value):
+    """Read text from `--config` as YAML, as `coal run --set` does.
+
+    Snakemake parses `--config` values as int, float or bool, and otherwise keeps
+    text, also inside lists (`pairing_seeds=[0,1]` gives ['0', '1']) and for
+    `null`. Text that YAML reads as something else takes that type; text stays
+    text (`pairing=random`).
+    """
+    if isinstance(value, list):
+        return [_typed(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _typed(v) for k, v in value.items()}
+    if isinstance(value, str):
+        try:
+            return yaml.safe_load(value) if value.strip() else value
+        except yaml.YAMLError:
+            return value
+    return value
+
+
+for _key in list(config):
+    config[_key] = _typed(config[_key])
+
+EXPERIMENT = _validate_config(config)
+
+# `--set KEY=VALUE` for every experiment key: the jobs see exactly the validated
+# config. JSON is valid YAML, which is how `coal` parses each value.
+SET_ARGS = " ".join(
+    f"--set {shlex.quote(f'{k}={json.dumps(EXPERIMENT[k])}')}" for k in _EXPERIMENT_KEYS
+)
+SEEDS = [int(s) for s in config["pairing_seeds"]]
+
+# Table I's runs, and the coalitional ones that are also run once per pairing seed.
+RUNS = ["cen", "dec", "coo_a", "coo_b", "cir_a", "cir_b"]
+COALITIONAL = [r for r in RUNS if "_" in r]
+
+
+def scheme_args(run):
+    """`--scheme coo --cost b` for run id `coo_b`."""
+    scheme, _, cost = run.partition("_")
+    return f"--scheme {scheme} --cost {cost}" if cost else f"--scheme {scheme}"
+
+
+# ---- package sources as inputs ----------------------------------------------
+# A rule depends on the modules its entry point imports, transitively, plus the
+# packaged config files. Touching src/coal/figures.py reruns the figures only;
+# touching src/coal/mpc.py reruns everything.
+
+
+def _module_file(name):
+    parts = name.split(".")
+    if parts[0] != "coal":
+        return None
+    base = PKG.joinpath(*parts[1:])
+    for cand in (base.with_suffix(".py"), base / "__init__.py"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _imports(tree):
+    """Names of the coal modules imported anywhere in an AST (lazy imports included)."""
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.append(node.module)
+            names += [f"{node.module}.{a.name}" for a in node.names]
+    return [n for n in names if n == "coal" or n.startswith("coal.")]
+
+
+def _closure(names):
+    seen, todo = set(), list(names)
+    while todo:
+        name = todo.pop()
+        parts = name.split(".")
+        # importing coal.x runs coal/__init__.py first
+        for i in range(1, len(parts) + 1):
+            f = _module_file(".".join(parts[:i]))
+            if f is not None and f not in seen:
+                seen.add(f)
+                todo += _imports(ast.parse(f.read_text(), str(f)))
+    files = {str(f) for f in seen}
+    if str(PKG / "config.py") in files:
+        files |= {str(p) for p in sorted((PKG / "config").glob("*.yaml"))}
+    return sorted(files)
+
+
+def sources(*modules):
+    """Package files that the given modules need (e.g. ``sources("coal.cli")``)."""
+    missing = [m for m in modules if _module_file(m) is None]
+    # A missing entry module stays an input, so Snakemake reports it by name.
+    return [*_closure(modules), *(f"{PKG.joinpath(*m.split('.')[1:])}.py" for m in missing)]
+
+
+def notebook_sources(path):
+    """Package files imported by the code cells of a notebook."""
+    p = Path(path)
+    if not p.is_file():
+        return sources("coal")
+    cells = json.loads(p.read_text())["cells"]
+    code = "\n".join(
+        "\n".join(
+            line
+            for line in "".join(c["source"]).splitlines()
+            if not line.lstrip().startswith(("%", "!"))
+        )
+        for c in cells
+        if c["cell_type"] == "code"
+    )
+    return _closure(["coal", *_imports(ast.parse(code, str(p)))])
+
+
+# ---- notebooks ----------------------------------------------------------------
+# papermill runs each notebook in the venv's kernel `coal`, registered inside the
+# venv (`python -m ipykernel install --sys-prefix --name coal`, done by `make`).
+# JUPYTER_PATH puts the venv's kernels first, so no per-user Jupyter state can
+# shadow it.
+KERNEL = "coal"
+_JUPYTER = Path(sys.prefix) / "share" / "jupyter"
+_KERNEL_JSON = _JUPYTER / "kernels" / KERNEL / "kernel.json"
+
+
+def _literal(text):
+    """Escape braces so that Snakemake's shell formatting leaves ``text`` as it is."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
+_NB_ENV = (
+    f"JUPYTER_PATH={shlex.quote(str(_JUPYTER))} JUPYTER_PLATFORM_DIRS=1 MPLBACKEND=Agg "
+    "PYDEVD_DISABLE_FILE_VALIDATION=1"
+)
+_NB_KERNEL_CHECK = (
+    f"test -f {shlex.quote(str(_KERNEL_JSON))} || {{ echo 'Jupyter kernel {KERNEL} is not "
+    f"registered in {sys.prefix}: run make reproduce, or {sys.executable} -m ipykernel "
+    f"install --sys-prefix --name {KERNEL}' >&2; exit 1; }}"
+)
+
+
+def papermill_args(**params):
+    """papermill `-r` (text) / `-y` (YAML) arguments; every value is quoted for the shell."""
+    out = []
+    for name, value in params.items():
+        if isinstance(value, str):
+            out.append(f"-r {name} {shlex.quote(value)}")
+        else:
+            dumped = yaml.safe_dump({name: value}, default_flow_style=True).strip()
+            out.append(f"-y {shlex.quote(dumped)}")
+    return " ".join(out)
+
+
+# A failing notebook: papermill writes the executed copy, with the traceback in
+# the failing cell, to the rule's `log.notebook` (logs are kept when a job
+# fails) and exits non-zero; Snakemake then deletes the job's outputs. Every
+# artifact a notebook writes goes through coal's atomic writers (temporary file
+# + rename), so an interrupted or failed job never leaves a plausible
+# half-written file, and Snakemake's incomplete-output tracking (rerun-incomplete
+# in profiles/default) reruns the job next time.
+NOTEBOOK_SHELL = "\n".join(
+    [
+        _literal(_NB_KERNEL_CHECK),
+        f"{_literal(_NB_ENV)} {PY} -m papermill {{input.notebook:q}} {{log.notebook:q}} "
+        f"-k {KERNEL} --cwd . --no-progress-bar --log-output {{params.parameters}} "
+        "> {log.stderr:q} 2>&1",
+        f"{PY} workflow/scripts/render_notebook.py {{log.notebook:q}} {{output.html:q}} "
+        ">> {log.stderr:q} 2>&1",
+    ]
+)
