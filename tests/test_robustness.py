@@ -19,6 +19,7 @@ import pytest
 import coal.cli
 from coal import Config, ConfigError, load_config, simulate
 from coal.cli import main
+from coal.coalitions import Coalition
 from coal.mpc import PlayerMPC, SolverError
 from coal.simulate import ControllerBank
 
@@ -435,3 +436,37 @@ def test_solver_fault_from_a_real_process(tmp_path: Path) -> None:
     for text in ("DEC", "step 0", "player [", "MaxIterations"):
         assert text in proc.stderr
     assert not out_file.exists()
+
+
+# -- the initial structure is input too --------------------------------------------------------
+
+_C = Coalition
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: simulate() does not validate initial_structure; a structure that misses a "
+    "node raises KeyError, and overlapping or disconnected players run to a silently "
+    "invalid record",
+)
+@pytest.mark.parametrize(
+    "structure",
+    [
+        pytest.param((_C(frozenset({0, 1}), frozenset({(0, 1)}), 0),), id="misses-nodes"),
+        pytest.param(
+            (_C(frozenset({0, 3}), frozenset(), 0), _C(frozenset({1})), _C(frozenset({2}))),
+            id="disconnected",
+        ),
+        pytest.param(
+            (
+                _C(frozenset({0, 1}), frozenset({(0, 1)}), 0),
+                _C(frozenset({1, 2, 3}), frozenset({(1, 3), (2, 3)}), 0),
+            ),
+            id="overlapping",
+        ),
+    ],
+)
+def test_invalid_initial_structure_is_refused(structure: tuple[Coalition, ...]) -> None:
+    config = load_config(overrides={"grid_size": 2, "steps": 2, "horizon": 2})
+    with pytest.raises(ValueError, match="initial_structure"):
+        simulate(config, "coo", "b", initial_structure=structure)
