@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from coal import Config, ConfigError, SimulationResult, load_config, simulate
 from coal.coalitions import Coalition, spanning_tree
 from coal.config import load_schema
+from coal.mpc import MPCSolution, PlayerMPC
 from coal.network import FlowNetwork
 from coal.simulate import ControllerBank, network_from_config
 from conftest import small_config
@@ -397,3 +398,32 @@ def test_simulate_refuses_bad_scheme_or_cost(
 ) -> None:
     with pytest.raises(ConfigError, match=match):
         simulate(small, scheme, cost)
+
+
+@pytest.mark.parametrize(("rule", "cost"), [("coo", "b"), ("cir", "a")])
+def test_plant_applies_each_players_first_move(
+    rule: str, cost: str, small: Config, run: Run
+) -> None:
+    """Receding horizon, replayed with fresh controllers: u(k) is every player's u*(0), and
+    each bargaining event's J* are eq. (9) for P1, P2 and P1 u P2 at x(k)."""
+    r = run(small, rule, cost)
+    net = network_from_config(small)
+    mpcs: dict[tuple[int, ...], PlayerMPC] = {}
+
+    def plan(nodes: frozenset[int] | tuple[int, ...], k: int) -> MPCSolution:
+        key = tuple(sorted(nodes))
+        if key not in mpcs:
+            mpcs[key] = PlayerMPC(
+                net, key, small.horizon, small.state_weight, small.input_weight, small.setpoint
+            )
+        return mpcs[key].solve(r.states[k][list(key)])
+
+    for k in range(small.steps):
+        for nodes in _groups(r, k).values():
+            sol = plan(nodes, k)
+            np.testing.assert_allclose(r.inputs[k, sol.flows], sol.first_move, rtol=0, atol=1e-9)
+    for e in r.events:
+        J1 = plan(e.p1, e.step).cost + e.chi1
+        J2 = plan(e.p2, e.step).cost + e.chi2
+        J12 = plan(e.p1 + e.p2, e.step).cost + e.chi12
+        assert (e.J1, e.J2, e.J12) == pytest.approx((J1, J2, J12), rel=1e-9)
