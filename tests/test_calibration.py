@@ -1,0 +1,173 @@
+"""Calibration: objective math, the closed forms behind the starting point, the search plumbing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coal import calibration as cal
+from coal.config import load_config
+from coal.simulate import simulate
+
+
+def test_relative_errors_signed_and_exact() -> None:
+    table = {"CEN": 14140.0, "DEC": 46800.0, "COO(a)": 14949.0, "COO(b)": 14600.0}
+    err = cal.relative_errors(table)
+    assert err["CEN"] == pytest.approx(0.01)
+    assert err["DEC"] == 0.0
+    assert err["COO(a)"] == pytest.approx(-0.01)
+    assert err["COO(b)"] == 0.0
+
+
+def test_relative_errors_rejects_unknown_entry() -> None:
+    with pytest.raises(KeyError):
+        cal.relative_errors({"COO(c)": 1.0})
+
+
+def test_objective_max_and_rms() -> None:
+    errors = {"CEN": 0.03, "DEC": -0.04, "COO(a)": 0.0, "COO(b)": 0.0}
+    assert cal.objective(errors, "max") == pytest.approx(0.04)
+    assert cal.objective(errors, "rms") == pytest.approx(math.sqrt((0.03**2 + 0.04**2) / 4))
+    # the sign must not matter: a -1% miss is as bad as a +1% miss
+    flipped = {k: -v for k, v in errors.items()}
+    assert cal.objective(flipped, "max") == cal.objective(errors, "max")
+
+
+def test_objective_rejects_bad_input() -> None:
+    with pytest.raises(ValueError, match="kind"):
+        cal.objective({"CEN": 0.1}, "mean")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="empty"):
+        cal.objective({})
+
+
+def test_grid_is_cartesian_product() -> None:
+    pts = cal.grid(horizon=[5, 10], pairing=["random", "sequential", "imbalance"])
+    assert len(pts) == 6
+    assert {"horizon": 10, "pairing": "imbalance"} in pts
+    assert len({tuple(sorted(p.items())) for p in pts}) == 6
+
+
+def test_dec_estimate_closed_form() -> None:
+    # 15 nodes at 0.25 below the set-point for 50 steps with q = 1000
+    assert cal.dec_estimate(1000.0, 50) == pytest.approx(15 * 1000 * 0.0625 * 50)
+
+
+def test_cen_estimate_closed_form() -> None:
+    # s = 0.1: the deficit 4 - 0.1 k falls to 0 at k = 40; sum_{j=1}^{40} (0.1 j)^2 = 221.4
+    assert cal.cen_estimate(1000.0, 0.1, 50) == pytest.approx(1000 * 221.4 / 16)
+    # more water per step can only make CEN cheaper
+    assert cal.cen_estimate(1000.0, 0.2, 50) < cal.cen_estimate(1000.0, 0.1, 50)
+
+
+def test_physical_start_inverts_the_closed_forms() -> None:
+    start = cal.physical_start(50)
+    q, s = start["state_weight"], start["water_per_step"]
+    assert cal.dec_estimate(q, 50) == pytest.approx(cal.PAPER_TABLE1["DEC"])
+    assert cal.cen_estimate(q, s, 50) == pytest.approx(cal.PAPER_TABLE1["CEN"], rel=1e-6)
+    # CEN/DEC ~ 0.3 means the pump needs ~81% of the run to bring in the 4 missing units
+    assert 0.75 < start["fill_steps"] / 50 < 0.85
+
+
+def test_closed_forms_predict_the_simulation() -> None:
+    # The estimates neglect only input costs and DEC's top-left transient.
+    c = load_config(overrides={"state_weight": 998.4, "source_max": 0.0986, "input_weight": 1.0})
+    cen = simulate(c, "cen").accumulated_cost
+    dec = simulate(c, "dec").accumulated_cost
+    assert cen == pytest.approx(cal.cen_estimate(998.4, 0.0986, c.steps), rel=2e-3)
+    assert dec == pytest.approx(cal.dec_estimate(998.4, c.steps), rel=3e-3)
+
+
+def _small_base():
+    return load_config(
+        overrides={
+            "grid_size": 2,
+            "steps": 8,
+            "horizon": 3,
+            "source_max": 0.2,
+            "coalition_lifetime": 3,
+        }
+    )
+
+
+def test_evaluate_point_deterministic_pairing_runs_once() -> None:
+    ev = cal.evaluate_point(_small_base(), {"pairing": "sequential"}, seeds=range(5))
+    assert ev.seeds == (0,)
+    assert all(len(v) == 1 for v in ev.per_seed.values())
+    assert all(s == 0.0 for s in ev.spread.values())
+    assert ev.errors == cal.relative_errors(ev.table)
+    assert ev.table["CEN"] <= ev.table["COO(b)"] <= ev.table["DEC"]
+
+
+def test_evaluate_point_random_pairing_averages_seeds() -> None:
+    base = _small_base()
+    ev = cal.evaluate_point(base, {"pairing": "random"}, seeds=[0, 1, 2], entries=("COO(a)",))
+    assert ev.seeds == (0, 1, 2)
+    assert ev.table["COO(a)"] == pytest.approx(np.mean(ev.per_seed["COO(a)"]))
+    singles = [simulate(base.replace(seed=s), "coo", "a").table_cost for s in (0, 1, 2)]
+    assert ev.per_seed["COO(a)"] == pytest.approx(singles, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_evaluate_points_parallel_matches_serial() -> None:
+    base = _small_base()
+    pts = [{"horizon": 2}, {"horizon": 4}]
+    serial = cal.evaluate_points(base, pts, entries=("CEN", "DEC"), processes=1)
+    parallel = cal.evaluate_points(base, pts, entries=("CEN", "DEC"), processes=2)
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.overrides == b.overrides
+        assert a.table == pytest.approx(b.table, rel=1e-12)
+
+
+def test_refine_keeps_improvements_only() -> None:
+    base = _small_base()
+    start = cal.evaluate_point(base, {"horizon": 3, "pairing": "sequential"}, entries=cal.ENTRIES)
+    best, evaluated = cal.refine(base, start, {"horizon": [2, 4]}, processes=1)
+    assert len(evaluated) == 2
+    assert cal.rank_key(best) <= cal.rank_key(start)
+    assert cal.rank_key(best) == min(cal.rank_key(e) for e in [start, *evaluated])
+
+
+def test_rank_key_puts_feasible_points_first() -> None:
+    def point(err: float, claims: dict[str, bool]) -> cal.PointEvaluation:
+        table = {k: v * (1 + err) for k, v in cal.PAPER_TABLE1.items()}
+        return cal.PointEvaluation({}, table, {}, {}, (0,), cal.relative_errors(table), {}, claims)
+
+    good_fit_bad_claims = point(0.001, {"5": False, "6": True})
+    worse_fit_good_claims = point(0.004, {"5": True, "6": True})
+    unscreened = point(0.0, {})
+    assert worse_fit_good_claims.feasible and not good_fit_bad_claims.feasible
+    assert not unscreened.feasible
+    ranked = sorted([good_fit_bad_claims, unscreened, worse_fit_good_claims], key=cal.rank_key)
+    assert ranked[0] is worse_fit_good_claims
+    assert ranked[1] is unscreened  # 0.0 misfit beats 0.001 among the infeasible
+    assert good_fit_bad_claims.score() == pytest.approx(0.001)
+
+
+def test_evaluate_point_screens_claims() -> None:
+    ev = cal.evaluate_point(_small_base(), {"pairing": "sequential"})
+    assert set(ev.claims) == {str(i) for i in cal.SCREENED_CLAIMS}
+    cen_dec = cal.evaluate_point(_small_base(), {}, entries=("CEN", "DEC"))
+    assert cen_dec.claims == {} and not cen_dec.feasible
+
+
+def test_calibrated_point_reproduces_table1_within_half_percent() -> None:
+    # regression on the notebook's chosen set: one parameter set for all four entries
+    chosen = {
+        "sampling_time": 1.0,
+        "horizon": 14,
+        "input_weight": 1.0,
+        "bargaining_period": 1,
+        "state_weight": 998.4,
+        "source_max": 0.0986,
+        "input_max": None,
+        "steps": 50,
+        "coalition_lifetime": 6,
+        "standing_chi": "zero",
+        "table_cost": "stage",
+        "pairing": "sequential",
+    }
+    ev = cal.evaluate_point(load_config(), chosen)
+    assert ev.score("max") <= 0.005, ev.errors
+    assert ev.feasible, ev.claims
