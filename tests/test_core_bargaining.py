@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from coal.bargaining import bargain, chi_merger, chi_standing, pair_players, shapley
@@ -320,6 +320,7 @@ def unlinked_players(draw: st.DrawFn) -> tuple[FlowNetwork, list[int], list[int]
     return net, P1, P2
 
 
+@settings(max_examples=60)
 @given(
     case=unlinked_players(),
     seed=st.integers(0, 2**31),

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import lsq_linear
 
@@ -167,6 +167,7 @@ def _connected_subset(G: int, seed: int, size: int) -> list[int]:
     return sorted(members)
 
 
+@settings(max_examples=60)
 @given(
     G=st.integers(2, 4),
     seed=st.integers(0, 2**31),

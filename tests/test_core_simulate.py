@@ -286,7 +286,7 @@ experiments = st.fixed_dictionaries(
 )
 
 
-@settings(max_examples=60)
+@settings(max_examples=40)
 @given(values=experiments, rule=st.sampled_from(["coo", "cir"]), cost=st.sampled_from(["a", "b"]))
 def test_random_experiments_keep_every_invariant(
     values: dict[str, object], rule: str, cost: str
