@@ -204,8 +204,6 @@ def test_cir_and_coo_decide_alike(
     s12 = _solution((0, 1), np.array([split * J12, (1 - split) * J12]))
     coo = bargain("coo", 3, p1, p2, (0, 1), s1, s2, s12, *chi)
     cir = bargain("cir", 3, p1, p2, (0, 1), s1, s2, s12, *chi)
-    # Exact ties J12 == J1 + J2 are rounded differently by eq. (13); see the xfail below.
-    assume(abs(coo.J12 - coo.J1 - coo.J2) > 1e-9 * (1.0 + coo.J12))
     assert cir.merged == coo.merged
     # eq. (8) and (5): the J* include their chi
     assert (coo.J1, coo.J2, coo.J12) == (chi[0] + s1.cost, chi[1] + s2.cost, chi[2] + s12.cost)
@@ -219,11 +217,6 @@ def test_cir_and_coo_decide_alike(
     assert abs(cir.side_payment1 + cir.side_payment2) <= 1e-9 * scale
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: at an exact tie J12 == J1 + J2 the CIR test phi_i <= J_i of eq. (14) is "
-    "evaluated on rounded Shapley shares, so CIR refuses a merger that COO (eq. (12)) accepts",
-)
 @pytest.mark.parametrize(
     ("J1", "J2"), [(409.73523936194687, 165.27635528529095), (8158.535541215321, 27.38500170148095)]
 )
@@ -231,7 +224,7 @@ def test_cir_and_coo_decide_alike_at_a_tie(J1: float, J2: float) -> None:
     p1, p2 = Coalition(frozenset({0})), Coalition(frozenset({1}))
     J12 = J1 + J2
     s1, s2 = _solution((0,), np.array([J1])), _solution((1,), np.array([J2]))
-    s12 = _solution((0, 1), np.array([J12]))
+    s12 = _solution((0, 1), np.array([0.5 * J12, 0.5 * J12]))
     assert s12.cost == s1.cost + s2.cost
     coo = bargain("coo", 0, p1, p2, (0, 1), s1, s2, s12, 0.0, 0.0, 0.0)
     cir = bargain("cir", 0, p1, p2, (0, 1), s1, s2, s12, 0.0, 0.0, 0.0)

@@ -162,23 +162,11 @@ def test_bad_config_file_is_refused(
         pytest.param(
             b"1: 2\nfoo: 3\n",
             ("unknown config key",),
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=TypeError,
-                reason="bug: validate_mapping sorts the unknown keys, which raises TypeError "
-                "(a traceback) when a YAML file mixes integer and string keys",
-            ),
             id="mixed-key-types",
         ),
         pytest.param(
             b"\xff\xfe horizon: 3\n",
             ("bad.yaml",),
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=UnicodeDecodeError,
-                reason="bug: _read_yaml catches OSError and YAMLError but not "
-                "UnicodeDecodeError, so a non-UTF-8 config file ends in a traceback",
-            ),
             id="not-utf8",
         ),
         pytest.param(b"? [1, 2]\n: 3\n", ("not valid YAML",), id="unhashable-key"),
@@ -196,12 +184,6 @@ def test_odd_config_file_is_refused(
     _assert_refused(rc, out, err, must, out_file)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=OSError,
-    reason="bug: an --out that cannot be written (a directory, or below a regular file) is "
-    "not checked; the run simulates, then result.to_json raises OSError with a traceback",
-)
 @pytest.mark.parametrize("where", ["directory", "below-a-file"])
 def test_unwritable_out_is_refused(
     where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -443,12 +425,6 @@ def test_solver_fault_from_a_real_process(tmp_path: Path) -> None:
 _C = Coalition
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: simulate() does not validate initial_structure; a structure that misses a "
-    "node raises KeyError, and overlapping or disconnected players run to a silently "
-    "invalid record",
-)
 @pytest.mark.parametrize(
     "structure",
     [

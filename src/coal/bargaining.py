@@ -132,41 +132,22 @@ def bargain(
     J1 = chi1 + sol1.cost  # eq. (9) for i = 1
     J2 = chi2 + sol2.cost
     J12 = chi12 + sol12.cost  # eq. (5)
+    apart = J1 + J2
+    common = dict(step=step, rule=rule, p1=p1.key, p2=p2.key, link=link, J1=J1, J2=J2, J12=J12,
+                  chi1=chi1, chi2=chi2, chi12=chi12)  # fmt: skip
     if rule == "coo":
         # eq. (12): form the coalition iff J12* <= J1* + J2*
-        return BargainingEvent(
-            step,
-            rule,
-            p1.key,
-            p2.key,
-            link,
-            J1,
-            J2,
-            J12,
-            chi1,
-            chi2,
-            chi12,
-            merged=bool(J12 <= J1 + J2),
-        )
+        return BargainingEvent(**common, merged=bool(J12 <= apart))  # type: ignore[arg-type]
     if rule == "cir":
         phi1, phi2 = shapley(J1, J2, J12)
-        # eq. (14): both players must be offered no more than they could achieve alone
-        merged = bool(phi1 <= J1 and phi2 <= J2)
+        # eq. (14): phi_i <= J_i for both. phi_i - J_i = (J12 - J1 - J2) / 2 exactly, so test
+        # that: comparing the rounded phi_i with J_i could decide a tie unlike eq. (12).
+        merged = bool(0.5 * (J12 - apart) <= 0.0)
         in_p1 = np.isin(np.array(sol12.nodes), p1.key)
         own1 = float(sol12.node_cost[in_p1].sum()) + 0.5 * chi12
         own2 = float(sol12.node_cost[~in_p1].sum()) + 0.5 * chi12
         return BargainingEvent(
-            step,
-            rule,
-            p1.key,
-            p2.key,
-            link,
-            J1,
-            J2,
-            J12,
-            chi1,
-            chi2,
-            chi12,
+            **common,  # type: ignore[arg-type]
             merged=merged,
             phi1=phi1,
             phi2=phi2,

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from coal.bargaining import COST_INDICES
 from coal.config import ConfigError, load_config, parse_overrides
@@ -89,6 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = load_config(args.config, parse_overrides(args.overrides))
         _check_cost(args.scheme, args.cost)
+        _check_out(args.out)
         if sys.stderr.isatty() and not args.no_progress:
             from tqdm import tqdm
 
@@ -103,7 +106,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2
-    result.to_json(args.out)
+    try:
+        result.to_json(args.out)
+    except OSError as exc:
+        print(f"coal: error: cannot write --out {args.out!r}: {exc.strerror}", file=sys.stderr)
+        return 2
     print(
         f"{result.label}: accumulated cost {result.accumulated_cost:.6g} "
         f"(with chi {result.accumulated_cost_with_chi:.6g}) over {config.steps} steps -> {args.out}"
@@ -122,16 +129,35 @@ def _seeds(args: argparse.Namespace) -> int:
         if any(s < 0 for s in args.seeds):
             raise ConfigError(f"--seeds {args.seeds} is not allowed: seeds must be >= 0")
         _check_cost(args.scheme, args.cost)
+        _check_out(args.out)
         summary = seed_summary(config, args.scheme, args.cost, args.seeds)
     except (ConfigError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2
-    atomic_write_text(args.out, json.dumps(summary, indent=1) + "\n")
+    try:
+        atomic_write_text(args.out, json.dumps(summary, indent=1) + "\n")
+    except OSError as exc:
+        print(f"coal: error: cannot write --out {args.out!r}: {exc.strerror}", file=sys.stderr)
+        return 2
     print(
         f"{args.scheme.upper()}({args.cost}) over {len(args.seeds)} seeds: mean "
         f"{summary['mean']:.6g}, std {summary['std']:.3g} -> {args.out}"
     )
     return 0
+
+
+def _check_out(out: str) -> None:
+    """Refuse an ``--out`` that cannot be written, before any simulation runs."""
+    path = Path(out)
+    if path.is_dir():
+        raise ConfigError(f"--out {out!r} is not allowed: it is a directory, give a file path")
+    parent = path.parent
+    while not parent.exists():  # atomic_write_text creates missing folders
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"--out {out!r} is not allowed: {str(parent)!r} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError(f"--out {out!r} is not allowed: {str(parent)!r} is not writable")
 
 
 def _check_cost(scheme: str, cost: str | None) -> None:

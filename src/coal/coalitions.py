@@ -20,6 +20,7 @@ __all__ = [
     "player_links",
     "singletons",
     "spanning_tree",
+    "validate_structure",
 ]
 
 Link = tuple[int, int]
@@ -144,3 +145,45 @@ def spanning_tree(nodes: Iterable[int], links: Iterable[Link]) -> frozenset[Link
     if seen != members:
         raise ValueError(f"nodes {sorted(members)} are not connected by the given links")
     return frozenset(tree)
+
+
+def validate_structure(structure: Iterable[Coalition], n_nodes: int, links: Iterable[Link]) -> None:
+    """Check that ``structure`` is a valid set of players for a network.
+
+    The players must partition ``0 .. n_nodes-1``, and each player's enabled
+    links must be network links inside the player forming a spanning tree of it
+    (``|P| - 1`` links, connected).
+
+    Raises
+    ------
+    ValueError
+        Naming the first offending player.
+    """
+    network_links = {(min(i, j), max(i, j)) for i, j in links}
+    seen: set[int] = set()
+    for p in structure:
+        if not p.nodes:
+            raise ValueError("a player has no nodes")
+        if p.nodes & seen:
+            raise ValueError(
+                f"player {p.key} overlaps another player in nodes {sorted(p.nodes & seen)}"
+            )
+        seen |= p.nodes
+        bad = [link for link in p.links if link not in network_links or not set(link) <= p.nodes]
+        if bad:
+            raise ValueError(f"player {p.key} enables {sorted(bad)}, not network links inside it")
+        if len(p.links) != p.size - 1:
+            raise ValueError(
+                f"player {p.key} has {len(p.links)} links; a spanning tree has {p.size - 1}"
+            )
+        try:
+            spanning_tree(p.nodes, p.links)
+        except ValueError:
+            raise ValueError(f"player {p.key} is not connected by its enabled links") from None
+    if seen != set(range(n_nodes)):
+        missing = sorted(set(range(n_nodes)) - seen)
+        raise ValueError(
+            f"players do not cover the nodes: missing {missing[:10]}"
+            if missing
+            else f"players hold nodes outside 0..{n_nodes - 1}"
+        )

@@ -115,7 +115,7 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
     """
     schema = load_schema()
     props: Mapping[str, Any] = schema["properties"]
-    unknown = sorted(set(values) - set(props))
+    unknown = sorted(set(values) - set(props), key=str)  # YAML keys need not be strings
     if unknown:
         raise ConfigError(
             f"unknown config key {unknown[0]!r} (value {values[unknown[0]]!r}); "
@@ -165,6 +165,8 @@ def _read_yaml(path: Path) -> dict[str, Any]:
             data = yaml.safe_load(fh)
     except OSError as exc:
         raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not UTF-8 text: {exc.reason}") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
     if data is None:

@@ -31,7 +31,14 @@ from coal.bargaining import (
     chi_standing,
     pair_players,
 )
-from coal.coalitions import Coalition, Structure, dissolve_expired, merge, singletons
+from coal.coalitions import (
+    Coalition,
+    Structure,
+    dissolve_expired,
+    merge,
+    singletons,
+    validate_structure,
+)
 from coal.config import Config, ConfigError
 from coal.mpc import CompiledQP, MPCSolution, PlayerMPC, SolverError
 from coal.network import FlowNetwork, grid_network
@@ -215,6 +222,10 @@ def simulate(
         structure: Structure = (Coalition(frozenset(range(M))),)
     elif initial_structure is not None and coalitional:
         structure = tuple(initial_structure)
+        try:
+            validate_structure(structure, M, network.links)
+        except ValueError as exc:
+            raise ValueError(f"initial_structure is not valid: {exc}") from None
     else:
         structure = singletons(M)
     rng = np.random.default_rng(c.seed)
