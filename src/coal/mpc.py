@@ -37,20 +37,19 @@ from collections import OrderedDict
 from collections.abc import Hashable, Mapping, MutableMapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from cvxpy.atoms.affine.sum import sum as cp_sum
-from cvxpy.atoms.sum_squares import sum_squares
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 from numpy.typing import NDArray
 
 from coal.network import FlowNetwork
+
+if TYPE_CHECKING:  # cvxpy is imported on first use: it costs seconds, readers of results skip it
+    import cvxpy as cp
 
 __all__ = [
     "ActiveSetPolisher",
@@ -325,6 +324,10 @@ class PlayerMPC:
     @cached_property
     def _cvx(self) -> tuple[cp.Problem, cp.Parameter, cp.Variable, cp.Variable | None]:
         """The DPP problem, its parameter ``x0`` and its variables ``x``, ``u``."""
+        import cvxpy as cp
+        from cvxpy.atoms.affine.sum import sum as cp_sum
+        from cvxpy.atoms.sum_squares import sum_squares
+
         n, m, Np = len(self.nodes), len(self.flows), self.horizon
         x0 = cp.Parameter(n, name="x0")
         x = cp.Variable((n, Np + 1), name="x")
@@ -368,6 +371,9 @@ class PlayerMPC:
 
     def _compile(self) -> CompiledQP:
         """Compile the DPP problem once and read off the affine map ``x0 -> b``."""
+        import cvxpy as cp
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
         problem, x0, x, u = self._cvx
         n = len(self.nodes)
         x0.value = np.zeros(n)
@@ -432,6 +438,8 @@ class PlayerMPC:
 
     def solve_cvxpy(self, x0: FloatArray) -> MPCSolution:
         """Solve through ``cvxpy.Problem.solve`` (reference route for tests and benchmarks)."""
+        import cvxpy as cp
+
         problem, x0_par, x, u = self._cvx
         x0_par.value = np.asarray(x0, dtype=float)
         problem.solve(solver=cp.CLARABEL, **DEFAULT_SOLVER_SETTINGS)  # type: ignore[no-untyped-call]
