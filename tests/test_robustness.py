@@ -66,6 +66,14 @@ BAD_OVERRIDES = [
     ("standing_chi=half", "standing_chi", "'half'", "'index', 'zero'"),
     ("table_cost=total", "table_cost", "'total'", "'stage', 'stage_plus_chi'"),
     ("polish=maybe", "polish", "'maybe'", "boolean"),
+    ("state_weight=true", "state_weight", "True", "number"),
+    ("steps=true", "steps", "True", "integer"),
+    ("input_max=true", "input_max", "True", "number or null"),
+    ("seed=1.5", "seed", "1.5", "integer"),
+    ("setpoint=[0.5]", "setpoint", "[0.5]", "number"),
+    ("initial_state={}", "initial_state", "{}", "number"),
+    ("polish=1", "polish", "1", "boolean"),
+    ("pairing=1", "pairing", "1", "'random', 'imbalance', 'sequential'"),
     ("foo=1", "foo", "1", "allowed keys: bargaining_period"),
     ("Horizon=10", "Horizon", "10", "allowed keys: bargaining_period"),
 ]
@@ -249,6 +257,13 @@ def test_good_config_file_and_empty_file_are_accepted(tmp_path: Path) -> None:
     ok = load_config(tmp_path / "ok.yaml")
     assert (ok.horizon, ok.steps, ok.input_max) == (7, 3, None)
     assert load_config(tmp_path / "empty.yaml") == load_config()
+
+
+def test_integral_floats_are_read_as_integers() -> None:
+    """JSON Schema counts 4.0 as an integer; the Config then holds the int 4."""
+    c = load_config(overrides={"grid_size": 4.0, "horizon": 10.0, "sampling_time": 1})
+    assert type(c.grid_size) is int and type(c.horizon) is int
+    assert type(c.sampling_time) is float
 
 
 def test_config_is_frozen_and_validated_on_every_route() -> None:
@@ -439,6 +454,22 @@ _C = Coalition
                 _C(frozenset({1, 2, 3}), frozenset({(1, 3), (2, 3)}), 0),
             ),
             id="overlapping",
+        ),
+        pytest.param(  # (0, 3) is a diagonal of the 2x2 grid, not a link
+            (_C(frozenset({0, 3}), frozenset({(0, 3)}), 0), _C(frozenset({1})), _C(frozenset({2}))),
+            id="not-a-network-link",
+        ),
+        pytest.param(  # four links around the square: a cycle, index (b) would overcharge
+            (_C(frozenset(range(4)), frozenset({(0, 1), (0, 2), (1, 3), (2, 3)}), 0),),
+            id="cycle",
+        ),
+        pytest.param(
+            (_C(frozenset({0, 1}), frozenset({(1, 3)}), 0), _C(frozenset({2})), _C(frozenset({3}))),
+            id="link-leaves-the-player",
+        ),
+        pytest.param(
+            (_C(frozenset({0, 1, 2, 3, 4}), frozenset({(0, 1), (0, 2), (1, 3), (3, 4)}), 0),),
+            id="node-outside-the-grid",
         ),
     ],
 )
