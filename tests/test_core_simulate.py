@@ -142,6 +142,7 @@ def test_dec_only_the_top_left_node_reaches_the_setpoint(paper_config: Config, r
     assert np.abs(r.states[:, 1:] - paper_config.initial_state).max() <= 1e-9
     pump = r.flow_labels.index("u(src->0)")
     assert np.abs(np.delete(r.inputs, pump, axis=1)).max() <= 1e-12
+    assert r.solver["polish_rejected"] == 0  # every applied plan was the polished one
     check_result(r, paper_config, network_from_config(paper_config))
 
 
