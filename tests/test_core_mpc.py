@@ -101,9 +101,11 @@ def assert_consistent(mpc: PlayerMPC, sol: MPCSolution, x0: np.ndarray) -> None:
     np.testing.assert_allclose(
         sol.x[:, 1:], mpc.A_p @ sol.x[:, :-1] + mpc.B_p @ sol.u, rtol=0, atol=1e-9
     )
-    assert sol.u.min(initial=0.0) >= -1e-12
+    # Bounds hold to rounding of the polish's KKT solve, relative to the largest flow.
+    tol = 1e-10 * (1.0 + np.abs(sol.u).max(initial=0.0))
+    assert sol.u.min(initial=0.0) >= -tol
     upper = mpc.network.upper[mpc.flows][:, None]
-    assert np.all(sol.u <= upper + 1e-12)
+    assert np.all(sol.u <= upper + tol)
     cost = mpc.state_weight * np.sum((sol.x - mpc.setpoint) ** 2) + mpc.input_weight * np.sum(
         sol.u**2
     )
