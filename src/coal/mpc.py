@@ -78,11 +78,11 @@ POLISH_TOL = 1e-9
 
 #: Sign tolerance (slacks and multipliers, relative) at which the active-set
 #: iterations stop: rounding level, so the polished point is the exact optimum.
-EXACT_TOL = 1e-13
+EXACT_TOL = 1e-11
 
 #: QPs with at most this many variables are polished with dense arrays: numpy
 #: matrix-vector products are then cheaper than scipy.sparse ones.
-DENSE_VARIABLES = 256
+DENSE_VARIABLES = 64
 
 #: Reduced KKT systems up to this size are inverted densely, larger ones get a
 #: sparse LU. Dense matrix-matrix work stays below 64: beyond it OpenBLAS goes
@@ -601,13 +601,13 @@ class _WorkingSet:
         z = np.zeros(pol.n)
         z[self.fixed] = b[self.fix_rows] / self.fix_coef
         sol = self.solve(
-            np.concatenate([-(c + pol.P @ z)[self.free], (b - pol.A @ z)[self.general]])
+            np.concatenate([-(c + pol.times_P(z))[self.free], (b - pol.A @ z)[self.general]])
         )
         z[self.free] = sol[:nF]
         y = np.zeros(pol.rows)
         y[self.general] = sol[nF:]
         # A row fixing a variable touches no other: its multiplier zeroes that variable's gradient.
-        grad = (pol.P @ z + c + pol.AT @ y)[self.fixed]
+        grad = (pol.times_P(z) + c + pol.AT @ y)[self.fixed]
         y[self.fix_rows] = -grad / self.fix_coef
         return z, y, b - pol.A @ z
 
@@ -620,7 +620,7 @@ class _WorkingSet:
         if self.verified:
             return True
         pol = self.pol
-        Pz = pol.P @ z
+        Pz = pol.times_P(z)
         stat = float(np.abs(Pz + pol.qp.c + pol.AT @ y).max(initial=0.0))
         scale = max(1.0 + float(np.abs(Pz).max(initial=0.0)), 1.0 / pol.inv_c)
         eq = float(np.abs(slack[self.general]).max(initial=0.0))
@@ -661,6 +661,9 @@ class ActiveSetPolisher:
         A.sum_duplicates()
         self.dense = self.n <= DENSE_VARIABLES
         self.P: Matrix = P.toarray() if self.dense else P.tocsr()
+        # The MPC's Hessian is diagonal: then P z is one elementwise product.
+        diagonal = bool(np.all(P.row == P.col))
+        self._P_diag = P.tocsr().diagonal() if diagonal else None
         self.A: Matrix = A.toarray() if self.dense else A
         self.AT: Matrix = A.T.toarray() if self.dense else A.T.tocsr()
         Ac = A.tocoo()
@@ -713,6 +716,12 @@ class ActiveSetPolisher:
         if best is None or not best[0].accurate(best[1], best[2], best[3]):
             return None
         return best[1]
+
+    def times_P(self, z: FloatArray) -> FloatArray:
+        """``P z`` with the full symmetric Hessian."""
+        if self._P_diag is not None:
+            return np.asarray(self._P_diag * z)
+        return np.asarray(self.P @ z)
 
     def _working_set(self, key: bytes, active: NDArray[np.bool_]) -> _WorkingSet | None:
         if key in self._sets:
