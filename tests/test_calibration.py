@@ -123,10 +123,13 @@ def test_evaluate_points_parallel_matches_serial() -> None:
 def test_refine_keeps_improvements_only() -> None:
     base = _small_base()
     start = cal.evaluate_point(base, {"horizon": 3, "pairing": "sequential"}, entries=cal.ENTRIES)
-    best, evaluated = cal.refine(base, start, {"horizon": [2, 4]}, processes=1)
+    best, evaluated = cal.refine(base, start, {"horizon": [2, 4]}, processes=1, min_gain=0.0)
     assert len(evaluated) == 2
     assert cal.rank_key(best) <= cal.rank_key(start)
     assert cal.rank_key(best) == min(cal.rank_key(e) for e in [start, *evaluated])
+    # a gain below min_gain is not taken: the start point is kept
+    kept, _ = cal.refine(base, start, {"horizon": [2, 4]}, processes=1, min_gain=10.0)
+    assert kept is start or cal.rank_key(kept)[0] < cal.rank_key(start)[0]
 
 
 def test_rank_key_puts_feasible_points_first() -> None:

@@ -43,6 +43,7 @@ from coal.simulate import ControllerBank, network_from_config, simulate
 __all__ = [
     "COO_KEYS",
     "ENTRIES",
+    "MIN_GAIN",
     "PAPER_TABLE1",
     "PLANT_KEYS",
     "SCREENED_CLAIMS",
@@ -91,6 +92,9 @@ COO_KEYS: tuple[str, ...] = (
 #: Claims checked on every candidate: all but claim 4, which needs CIR runs
 #: (CIR's trajectories equal COO's, which claim 4 itself checks on the final runs).
 SCREENED_CLAIMS: tuple[int, ...] = (1, 2, 3, 5, 6, 7)
+#: Smallest objective gain that refinement accepts: 0.1 percentage point, a
+#: fraction of the +-0.36% rounding of Table I's 3 significant digits.
+MIN_GAIN = 1e-3
 Kind = Literal["max", "rms"]
 _SCHEME_OF: Mapping[str, tuple[str, str | None]] = {
     "CEN": ("cen", None),
@@ -445,10 +449,14 @@ def refine(
     kind: Kind = "max",
     processes: int = 2,
     progress: Callable[[int, int], None] | None = None,
+    min_gain: float = MIN_GAIN,
 ) -> tuple[PointEvaluation, list[PointEvaluation]]:
     """Coordinate search: try each axis's values in turn, keep any improvement.
 
-    Improvement is judged by :func:`rank_key`.
+    Improvement is judged by :func:`rank_key`: a move is kept if it makes the
+    screened claims hold, or keeps them and lowers the objective by more than
+    ``min_gain`` (a smaller gain is below what Table I's three printed digits
+    can tell apart, and would only fit noise).
 
     Returns
     -------
@@ -464,7 +472,8 @@ def refine(
         trial = evaluate_points(base, cands, seeds, ENTRIES, processes, progress)
         evaluated.extend(trial)
         winner = min(trial, key=lambda p: rank_key(p, kind))
-        if rank_key(winner, kind) < rank_key(best, kind):
+        (f_w, s_w), (f_b, s_b) = rank_key(winner, kind), rank_key(best, kind)
+        if f_w < f_b or (f_w == f_b and s_w < s_b - min_gain):
             best = winner
     return best, evaluated
 
