@@ -62,8 +62,10 @@ class SimulationResult:
         Per node and step, ``q (x_i(k) - x-bar)^2 + r |u_i(k)|^2`` over the
         flows node ``i`` owns; shape ``(T, M)``.
     coop_cost
-        Cooperation cost paid at each step: the sum over players of their
-        internal chi (index (a): ``|P|^2``, (b): ``n_l``); shape ``(T,)``.
+        Cooperation cost paid at each step, shape ``(T,)``. With
+        ``standing_chi: index`` every coalition pays its internal chi at every
+        step (index (a): ``|P|^2``, (b): ``n_l``); with ``standing_chi: zero`` each
+        merger pays its ``chi12`` once, at the step it forms.
     players
         For each step and node, the smallest node of the player that controlled
         it at that step; shape ``(T, M)``.

@@ -242,6 +242,7 @@ def simulate(
 
     for k in range(T):
         bank.begin_step(k)
+        n_events = len(events)
         try:
             if coalitional:
                 structure = dissolve_expired(structure, k, c.coalition_lifetime)
@@ -261,7 +262,13 @@ def simulate(
             network.owner, weights=c.input_weight * u**2, minlength=M
         )
         if coalitional:
-            coop[k] = sum(chi_standing(cost, p, "index") for p in structure)  # type: ignore[arg-type,misc]
+            # The chi actually paid is what the bargaining charges: with standing_chi 'index'
+            # every coalition pays its internal chi at every step; with 'zero' a merger pays
+            # its whole chi12 once, at the step it forms.
+            if c.standing_chi == "index":
+                coop[k] = sum(chi_standing(cost, p, "index") for p in structure)  # type: ignore[arg-type,misc]
+            else:
+                coop[k] = sum(e.chi12 for e in events[n_events:] if e.merged)
         for p in structure:
             players[k, list(p.nodes)] = min(p.nodes)
         links.append(sorted(link for p in structure for link in p.links))
