@@ -14,6 +14,8 @@ import sys
 import time
 import tracemalloc
 
+import cvxpy  # noqa: F401  (coal imports it on first use; keep its import out of the timing)
+
 from coal.config import load_config
 from coal.simulate import simulate
 

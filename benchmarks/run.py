@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -243,7 +244,10 @@ def plot(r: dict[str, Any], path: Path) -> None:
         )
     ax1.set(xlabel="nodes M = G^2", ylabel="wall time per step [s]", title="Time per step")
     ax2.set(xlabel="nodes M = G^2", ylabel="QPs solved per step", title="QPs per step")
+    nodes = sorted({row["nodes"] for row in rows})
     for ax in (ax1, ax2):
+        ax.set_xticks(nodes, [str(n) for n in nodes])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.savefig(path, dpi=120)
