@@ -23,11 +23,17 @@ outflows slightly open). In closed loop that water leaks into the neighbours.
 Every solution is therefore *polished* on its active set: the constraints
 that Clarabel's primal-dual pair identifies as active are imposed as
 equalities and the KKT system of the resulting equality-constrained QP is
-solved exactly by an LU factorisation. The polished point is accepted only if
-it satisfies the KKT conditions of the QP (primal and dual feasibility,
-stationarity) to :data:`POLISH_TOL`; otherwise the interior-point point is kept
-and the rejection is counted. This is the polishing step of OSQP (Stellato et
-al., 2020, Sec. 4), applied to Clarabel's output.
+solved exactly by an LU factorisation; active-set iterations then correct the
+guess until slacks and multipliers have the right signs to rounding, so the
+polished point is the QP's exact optimum, whatever interior point it started
+from. It is accepted only if it satisfies the KKT conditions of the QP (primal
+and dual feasibility, stationarity) to :data:`POLISH_TOL`; otherwise the
+interior-point point is kept and the rejection is counted. This is the
+polishing step of OSQP (Stellato et al., 2020, Sec. 4), applied to Clarabel's
+output.
+
+cvxpy is imported on first use (it takes seconds), so code that only reads
+results never pays for it.
 """
 
 from __future__ import annotations
