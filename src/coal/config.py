@@ -8,15 +8,16 @@ the same configurations.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import Any, Literal
 
-import jsonschema
 import yaml
 
 __all__ = [
@@ -79,29 +80,73 @@ class Config:
         return _from_mapping(merged)
 
 
-def load_schema() -> dict[str, Any]:
-    """Return the JSON Schema (as a dict) that every configuration must satisfy."""
+#: The JSON Schema keywords a property of ``schema.yaml`` may use. coal checks them itself
+#: (``import jsonschema`` costs ~2.5 s of CPU through its optional format checkers, paid by
+#: every workflow job); the Snakefile validates the same schema with jsonschema, and a test
+#: checks that both accept and refuse the same values.
+SUPPORTED_KEYWORDS = frozenset(
+    {"description", "type", "enum", "minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"}
+)
+
+
+@functools.cache
+def _schema() -> dict[str, Any]:
     with SCHEMA_PATH.open() as fh:
         schema: dict[str, Any] = yaml.safe_load(fh)
+    for key, prop in schema["properties"].items():
+        extra = set(prop) - SUPPORTED_KEYWORDS
+        if extra:
+            raise RuntimeError(f"schema property {key!r} uses unsupported keywords {sorted(extra)}")
     return schema
 
 
-def _describe_rule(error: jsonschema.ValidationError) -> str:
-    """Turn a jsonschema error into 'what is allowed' for the user."""
-    rule, arg = error.validator, cast(Any, error.validator_value)
-    if rule == "minimum":
-        return f"must be >= {arg}"
-    if rule == "exclusiveMinimum":
-        return f"must be > {arg}"
-    if rule == "maximum":
-        return f"must be <= {arg}"
-    if rule == "enum":
-        return "must be one of " + ", ".join(repr(a) for a in arg)
-    if rule == "type":
-        kinds = [arg] if isinstance(arg, str) else list(arg)
-        names = ["null" if k == "null" else ("an " if k[0] in "aeiou" else "a ") + k for k in kinds]
-        return "must be " + " or ".join(names)
-    return error.message
+def load_schema() -> dict[str, Any]:
+    """Return (a copy of) the JSON Schema that every configuration must satisfy."""
+    return copy.deepcopy(_schema())
+
+
+def _is_type(value: Any, kind: str) -> bool:
+    """JSON Schema's type test (booleans are not numbers; 10.0 is an integer)."""
+    if kind == "null":
+        return value is None
+    if kind == "boolean":
+        return isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    if kind == "integer":
+        return isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    if kind == "number":
+        return isinstance(value, int | float)
+    if kind == "string":
+        return isinstance(value, str)
+    raise RuntimeError(f"unsupported schema type {kind!r}")
+
+
+def violation(value: Any, prop: Mapping[str, Any]) -> str | None:
+    """Return what ``prop`` allows if ``value`` breaks it, else ``None``.
+
+    Implements the keywords in :data:`SUPPORTED_KEYWORDS` as JSON Schema (draft
+    2020-12) defines them: bounds apply to numbers only, so ``null`` passes them.
+    """
+    if "type" in prop:
+        kinds = [prop["type"]] if isinstance(prop["type"], str) else list(prop["type"])
+        if not any(_is_type(value, k) for k in kinds):
+            names = [
+                "null" if k == "null" else ("an " if k[0] in "aeiou" else "a ") + k for k in kinds
+            ]
+            return "must be " + " or ".join(names)
+    if "enum" in prop and not any(type(value) is type(e) and value == e for e in prop["enum"]):
+        return "must be one of " + ", ".join(repr(a) for a in prop["enum"])
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        if "minimum" in prop and not value >= prop["minimum"]:
+            return f"must be >= {prop['minimum']}"
+        if "exclusiveMinimum" in prop and not value > prop["exclusiveMinimum"]:
+            return f"must be > {prop['exclusiveMinimum']}"
+        if "maximum" in prop and not value <= prop["maximum"]:
+            return f"must be <= {prop['maximum']}"
+        if "exclusiveMaximum" in prop and not value < prop["exclusiveMaximum"]:
+            return f"must be < {prop['exclusiveMaximum']}"
+    return None
 
 
 def validate_mapping(values: Mapping[str, Any]) -> None:
@@ -113,8 +158,7 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
         On the first offending key, naming the key, its value and what is allowed.
 
     """
-    schema = load_schema()
-    props: Mapping[str, Any] = schema["properties"]
+    props: Mapping[str, Any] = _schema()["properties"]
     unknown = sorted(set(values) - set(props), key=str)  # YAML keys need not be strings
     if unknown:
         raise ConfigError(
@@ -133,11 +177,10 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
             raise ConfigError(
                 f"config key {key!r} = {value!r} is not allowed: must be a finite number"
             )
-        sub_errors = list(jsonschema.Draft202012Validator(props[key]).iter_errors(value))
-        if sub_errors:
-            err = sub_errors[0]
+        allowed = violation(value, props[key])
+        if allowed is not None:
             raise ConfigError(
-                f"config key {key!r} = {value!r} is not allowed: {_describe_rule(err)} "
+                f"config key {key!r} = {value!r} is not allowed: {allowed} "
                 f"({props[key]['description']})"
             )
 
