@@ -277,8 +277,7 @@ def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None
     assert jobs["sim"] == 6 and jobs["seeds"] == 4
     assert {"table1", "check", "claims", "readme", "fig_states", "fig_coalitions"} <= set(jobs)
     # a changed parameter reruns the runs that use it, and what depends on them
-    jobs = _planned_jobs(_snakemake(full_run, "-n", "--touch", "-j1"))
-    _snakemake(full_run, "--touch", "-j1", check=True)
+    _snakemake(full_run, "--touch", "-j1", check=True)  # mark everything up to date again
     assert _planned_jobs(_snakemake(full_run, "-n")) == {}
     jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "n_snapshots=4"))
     assert set(jobs) == {"fig_coalitions", "all"}

@@ -6,3 +6,8 @@ printshellcmds: true
 # A failing check (or claim) still lets every independent artifact be built;
 # the run still exits non-zero, naming the failed job.
 keep-going: true
+# Make-like: an input whose modification time is newer than the outputs reruns
+# them, even when its content is unchanged (Snakemake otherwise compares the
+# checksums of small inputs and skips the job), so touching src/coal/x.py reruns
+# exactly what imports it.
+max-checksum-file-size: 0

@@ -1,34 +1,62 @@
 # One parameterised notebook per artifact, executed by papermill. The executed
 # copy is the rule's `log.notebook` (kept even when the notebook fails) and is
 # rendered to HTML next to it.
+#
+# The papermill parameters are built from the same path constants as the rule's
+# input and output, not from a function of them: a plain value is recorded in
+# Snakemake's metadata, so changing one (say `--config n_snapshots=4`) reruns
+# the notebook.
+
+SIMS = {run: f"results/sim/{run}.json" for run in RUNS}
+SEED_SUMMARIES = {run: f"results/seeds/{run}.json" for run in COALITIONAL}
+FIG1_RUNS = ["cen", "dec", "coo_a", "coo_b"]
+
+TABLE1 = {
+    "json": "results/table1.json",
+    "csv": "results/table1.csv",
+    "md": "results/table1.md",
+    "html": "results/notebooks/table1.html",
+}
+FIG_STATES = {
+    "png": "figures/states.png",
+    "pdf": "figures/states.pdf",
+    "html": "results/notebooks/fig_states.html",
+}
+FIG_COALITIONS = {
+    "png": "figures/coalitions.png",
+    "pdf": "figures/coalitions.pdf",
+    "html": "results/notebooks/fig_coalitions.html",
+}
+CALIBRATION_PROCESSES = 2  # the notebook's worker processes; the target machine has 2 cores
+CALIBRATION = {
+    "json": "results/calibration.json",
+    "html": "results/notebooks/calibration.html",
+}
 
 
 rule table1:
     """Table I: paper vs reproduced accumulated costs (notebooks/table1.ipynb)."""
     input:
         notebook="notebooks/table1.ipynb",
-        sims=expand("results/sim/{run}.json", run=RUNS),
-        seeds=expand("results/seeds/{run}.json", run=COALITIONAL),
+        sims=list(SIMS.values()),
+        seeds=list(SEED_SUMMARIES.values()),
         references=REFERENCES,
         sources=notebook_sources("notebooks/table1.ipynb"),
     output:
-        json="results/table1.json",
-        csv="results/table1.csv",
-        md="results/table1.md",
-        html="results/notebooks/table1.html",
+        **TABLE1,
     log:
         notebook="results/notebooks/table1.ipynb",
         stderr="results/logs/table1.log",
     benchmark:
         "results/benchmarks/rules/table1.tsv"
     params:
-        parameters=lambda wildcards, input, output: papermill_args(
-            sims=dict(zip(RUNS, input.sims)),
-            seeds=dict(zip(COALITIONAL, input.seeds)),
-            references=input.references,
-            out_json=output.json,
-            out_csv=output.csv,
-            out_md=output.md,
+        parameters=papermill_args(
+            sims=SIMS,
+            seeds=SEED_SUMMARIES,
+            references=REFERENCES,
+            out_json=TABLE1["json"],
+            out_csv=TABLE1["csv"],
+            out_md=TABLE1["md"],
         ),
     shell:
         NOTEBOOK_SHELL
@@ -38,22 +66,20 @@ rule fig_states:
     """Fig. 1: the 16 states under CEN, DEC, COO(a), COO(b) (notebooks/fig_states.ipynb)."""
     input:
         notebook="notebooks/fig_states.ipynb",
-        sims=expand("results/sim/{run}.json", run=["cen", "dec", "coo_a", "coo_b"]),
+        sims=[SIMS[run] for run in FIG1_RUNS],
         sources=notebook_sources("notebooks/fig_states.ipynb"),
     output:
-        png="figures/states.png",
-        pdf="figures/states.pdf",
-        html="results/notebooks/fig_states.html",
+        **FIG_STATES,
     log:
         notebook="results/notebooks/fig_states.ipynb",
         stderr="results/logs/fig_states.log",
     benchmark:
         "results/benchmarks/rules/fig_states.tsv"
     params:
-        parameters=lambda wildcards, input, output: papermill_args(
-            sims=dict(zip(["cen", "dec", "coo_a", "coo_b"], input.sims)),
-            out_png=output.png,
-            out_pdf=output.pdf,
+        parameters=papermill_args(
+            sims={run: SIMS[run] for run in FIG1_RUNS},
+            out_png=FIG_STATES["png"],
+            out_pdf=FIG_STATES["pdf"],
         ),
     shell:
         NOTEBOOK_SHELL
@@ -63,23 +89,21 @@ rule fig_coalitions:
     """Fig. 2: coalitions and enabled links over time under COO(b)."""
     input:
         notebook="notebooks/fig_coalitions.ipynb",
-        sim="results/sim/coo_b.json",
+        sim=SIMS["coo_b"],
         sources=notebook_sources("notebooks/fig_coalitions.ipynb"),
     output:
-        png="figures/coalitions.png",
-        pdf="figures/coalitions.pdf",
-        html="results/notebooks/fig_coalitions.html",
+        **FIG_COALITIONS,
     log:
         notebook="results/notebooks/fig_coalitions.ipynb",
         stderr="results/logs/fig_coalitions.log",
     benchmark:
         "results/benchmarks/rules/fig_coalitions.tsv"
     params:
-        parameters=lambda wildcards, input, output: papermill_args(
-            sim=input.sim,
+        parameters=papermill_args(
+            sim=SIMS["coo_b"],
             n_snapshots=int(config["n_snapshots"]),
-            out_png=output.png,
-            out_pdf=output.pdf,
+            out_png=FIG_COALITIONS["png"],
+            out_pdf=FIG_COALITIONS["pdf"],
         ),
     shell:
         NOTEBOOK_SHELL
@@ -91,17 +115,18 @@ rule calibration:
         notebook="notebooks/calibration.ipynb",
         sources=notebook_sources("notebooks/calibration.ipynb"),
     output:
-        json="results/calibration.json",
-        html="results/notebooks/calibration.html",
+        **CALIBRATION,
     log:
         notebook="results/notebooks/calibration.ipynb",
         stderr="results/logs/calibration.log",
     benchmark:
         "results/benchmarks/rules/calibration.tsv"
+    threads: CALIBRATION_PROCESSES
     params:
-        parameters=lambda wildcards, input, output: papermill_args(
-            out_json=output.json,
+        parameters=papermill_args(
+            out_json=CALIBRATION["json"],
             quick=bool(config["calibration_quick"]),
+            processes=CALIBRATION_PROCESSES,
         ),
     shell:
         NOTEBOOK_SHELL
