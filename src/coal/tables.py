@@ -222,7 +222,7 @@ class Table1:
         for r in self.rows:
             paper = "—" if r.paper is None else f"{r.paper / 1e4:.2f}"
             repro = f"{r.reproduced / 1e4:.3f}"
-            if r.std is not None:
+            if r.std is not None and r.n_seeds > 1:
                 repro += f" ± {r.std / 1e4:.3f}"
             diff = "—" if r.rel_diff is None else f"{100 * r.rel_diff:+.1f} %"
             tol = "—" if r.tolerance is None else f"± {100 * r.tolerance:.1f} %"
@@ -232,11 +232,15 @@ class Table1:
             "stage": "eq. (16) summed over the run",
             "stage_plus_chi": "eq. (16) plus the cooperation costs paid",
         }.get(self.table_cost, self.table_cost)
+        pairing = self.config.get("pairing")
+        if pairing == "random":
+            spread = f"mean ± sample std over the random-pairing seeds {', '.join(map(str, seeds))}"
+        else:
+            spread = f"one run (pairing {pairing!r} is deterministic, so no seed spread)"
         lines += [
             "",
-            f"Accumulated cost: {cost}. COO and CIR: mean ± sample std over the pairing "
-            f"seeds {', '.join(map(str, seeds))}; CEN and DEC are deterministic. The paper "
-            "publishes no CIR numbers (its footnote: CIR coincides with COO).",
+            f"Accumulated cost: {cost}. COO and CIR: {spread}; CEN and DEC are deterministic. "
+            "The paper publishes no CIR numbers (its footnote: CIR coincides with COO).",
         ]
         return "\n".join(lines) + "\n"
 

@@ -89,7 +89,14 @@ EXPERIMENT = _validate_config(config)
 SET_ARGS = " ".join(
     f"--set {shlex.quote(f'{k}={json.dumps(EXPERIMENT[k])}')}" for k in _EXPERIMENT_KEYS
 )
-SEEDS = [int(s) for s in config["pairing_seeds"]]
+# Only a random pairing makes a run depend on its seed; with a deterministic one
+# (sequential, imbalance) every seed gives the same run, so only the configured
+# seed is run and Table I says so.
+SEEDS = (
+    [int(s) for s in config["pairing_seeds"]]
+    if EXPERIMENT["pairing"] == "random"
+    else [int(EXPERIMENT["seed"])]
+)
 
 # Table I's runs, and the coalitional ones that are also run once per pairing seed.
 RUNS = ["cen", "dec", "coo_a", "coo_b", "cir_a", "cir_b"]
