@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coal.coalitions import Coalition, Link, player_links
-from coal.mpc import MPCSolution
+
+if TYPE_CHECKING:  # only a type: reading results must not load the controllers
+    from coal.mpc import MPCSolution
 
 __all__ = [
     "COST_INDICES",

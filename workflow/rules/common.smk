@@ -126,10 +126,24 @@ def _module_file(name):
     return None
 
 
+def _runtime_nodes(tree):
+    """Every AST node except those under ``if TYPE_CHECKING:`` (imports for types only)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            test = getattr(child, "test", None)
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(test):
+                todo += child.orelse
+                continue
+            todo.append(child)
+
+
 def _imports(tree):
     """Names of the coal modules imported anywhere in an AST (lazy imports included)."""
     names = []
-    for node in ast.walk(tree):
+    for node in _runtime_nodes(tree):
         if isinstance(node, ast.Import):
             names += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
