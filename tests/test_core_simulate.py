@@ -87,8 +87,13 @@ def check_result(
             if len(nodes) > 1:
                 chi_paid["a"] += len(nodes) ** 2
                 chi_paid["b"] += len(inside)
-        # index (b): the cooperation cost paid is the count of enabled links
-        assert r.coop_cost[k] == chi_paid[str(r.cost)]
+        if c.standing_chi == "index":
+            # every coalition pays its internal chi each step; index (b): the enabled links
+            assert r.coop_cost[k] == chi_paid[str(r.cost)]
+        else:
+            # 'zero': a merger pays its whole chi12 once, at the step it forms
+            formed = [e.chi12 for e in r.events if e.step == k and e.merged]
+            assert r.coop_cost[k] == pytest.approx(sum(formed), rel=1e-15, abs=0.0)
     for e in r.events:
         assert e.step % c.bargaining_period == 0 and e.rule == r.scheme
         n1, n2 = len(e.p1), len(e.p2)
@@ -157,10 +162,11 @@ def test_dec_without_polish_leaks(paper_config: Config, run: Run) -> None:
 # -- CEN, the grand coalition, CIR -------------------------------------------------------------
 
 
+@pytest.mark.parametrize("standing", ["index", "zero"])
 @pytest.mark.parametrize("rule", ["coo", "cir"])
 @pytest.mark.parametrize("cost", ["a", "b"])
-def test_forced_grand_coalition_equals_cen(rule: str, cost: str, run: Run) -> None:
-    config = small_config(coalition_lifetime=100)
+def test_forced_grand_coalition_equals_cen(rule: str, cost: str, standing: str, run: Run) -> None:
+    config = small_config(coalition_lifetime=100, standing_chi=standing)
     assert config.coalition_lifetime > config.steps
     net = network_from_config(config)
     M = net.n_nodes
@@ -172,7 +178,9 @@ def test_forced_grand_coalition_equals_cen(rule: str, cost: str, run: Run) -> No
     assert r.accumulated_cost == pytest.approx(cen.accumulated_cost, rel=1e-12)
     assert not r.events  # a single player has nobody to bargain with
     assert np.all(r.players == 0)
-    chi = M - 1 if cost == "b" else M**2
+    # 'index': the standing grand coalition pays its internal chi every step; 'zero': no
+    # merger ever happens, so nothing is paid
+    chi = (M - 1 if cost == "b" else M**2) if standing == "index" else 0
     np.testing.assert_array_equal(r.coop_cost, np.full(config.steps, float(chi)))
     check_result(r, config, net, initial=(grand,))
 
