@@ -105,7 +105,9 @@ def test_evaluate_point_random_pairing_averages_seeds() -> None:
     ev = cal.evaluate_point(base, {"pairing": "random"}, seeds=[0, 1, 2], entries=("COO(a)",))
     assert ev.seeds == (0, 1, 2)
     assert ev.table["COO(a)"] == pytest.approx(np.mean(ev.per_seed["COO(a)"]))
-    singles = [simulate(base.replace(seed=s), "coo", "a").table_cost for s in (0, 1, 2)]
+    singles = [
+        simulate(base.replace(pairing="random", seed=s), "coo", "a").table_cost for s in (0, 1, 2)
+    ]
     assert ev.per_seed["COO(a)"] == pytest.approx(singles, rel=1e-12)
 
 
