@@ -13,8 +13,6 @@ renamed, so an interrupted run never leaves a truncated figure.
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,7 +27,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from coal.network import grid_network
-from coal.results import SimulationResult
+from coal.results import SimulationResult, atomic_write_bytes
 
 __all__ = [
     "coalitions_at",
@@ -244,20 +242,6 @@ def save_figure(fig: Figure, png: str | Path, pdf: str | Path, dpi: int = 150) -
         for path, fmt in ((Path(png), "png"), (Path(pdf), "pdf")):
             buf = io.BytesIO()
             fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
-            _atomic_write_bytes(path, buf.getvalue())
+            atomic_write_bytes(path, buf.getvalue())
     finally:
         plt.close(fig)
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

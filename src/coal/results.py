@@ -19,20 +19,20 @@ from numpy.typing import NDArray
 
 from coal.bargaining import BargainingEvent
 
-__all__ = ["FORMAT_VERSION", "SimulationResult", "atomic_write_text"]
+__all__ = ["FORMAT_VERSION", "SimulationResult", "atomic_write_bytes", "atomic_write_text"]
 
 #: Bumped whenever the JSON layout changes.
 FORMAT_VERSION = 1
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and an atomic rename."""
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp creates the file 0600; give it the mode a plain open() would.
@@ -43,6 +43,11 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file and an atomic rename."""
+    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 @dataclass(frozen=True, eq=False)
