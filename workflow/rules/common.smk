@@ -220,6 +220,10 @@ _NB_KERNEL_CHECK = (
 )
 
 
+#: Strips papermill's stamps and renders HTML; an input of every notebook rule.
+RENDERER = "workflow/scripts/render_notebook.py"
+
+
 def papermill_args(**params):
     """papermill `-r` (text) / `-y` (YAML) arguments; every value is quoted for the shell."""
     out = []
@@ -245,7 +249,7 @@ NOTEBOOK_SHELL = "\n".join(
         f"{_literal(_NB_ENV)} {PY} -m papermill {{input.notebook:q}} {{log.notebook:q}} "
         f"-k {KERNEL} --cwd . --no-progress-bar --log-output {{params.parameters}} "
         "> {log.stderr:q} 2>&1",
-        f"{PY} workflow/scripts/render_notebook.py {{log.notebook:q}} {{output.html:q}} "
+        f"{PY} {RENDERER} {{log.notebook:q}} {{output.html:q}} "
         ">> {log.stderr:q} 2>&1",
     ]
 )

@@ -42,6 +42,7 @@ rule table1:
         seeds=list(SEED_SUMMARIES.values()),
         references=REFERENCES,
         sources=notebook_sources("notebooks/table1.ipynb"),
+        renderer=RENDERER,
     output:
         **TABLE1,
     log:
@@ -68,6 +69,7 @@ rule fig_states:
         notebook="notebooks/fig_states.ipynb",
         sims=[SIMS[run] for run in FIG1_RUNS],
         sources=notebook_sources("notebooks/fig_states.ipynb"),
+        renderer=RENDERER,
     output:
         **FIG_STATES,
     log:
@@ -91,6 +93,7 @@ rule fig_coalitions:
         notebook="notebooks/fig_coalitions.ipynb",
         sim=SIMS["coo_b"],
         sources=notebook_sources("notebooks/fig_coalitions.ipynb"),
+        renderer=RENDERER,
     output:
         **FIG_COALITIONS,
     log:
@@ -114,6 +117,7 @@ rule calibration:
     input:
         notebook="notebooks/calibration.ipynb",
         sources=notebook_sources("notebooks/calibration.ipynb"),
+        renderer=RENDERER,
     output:
         **CALIBRATION,
     log:

@@ -2,8 +2,9 @@
 
 Usage: ``python workflow/scripts/render_notebook.py EXECUTED.ipynb OUT.html``
 
-papermill stamps the executed notebook with start/end times and durations; they
-are removed (in place) so a rerun writes the same bytes. The HTML is written to
+papermill stamps the executed notebook with start/end times and durations, and
+gives the cell it injects a random id; the stamps are removed and the id is made
+fixed (in place) so a rerun writes the same bytes. The HTML is written to
 a temporary file and renamed, so it exists only when rendering succeeded.
 """
 
@@ -27,8 +28,10 @@ def strip_timings(nb: nbformat.NotebookNode) -> None:
     ]:
         for key in _TIMING_KEYS:
             meta.pop(key, None)
-    for c in nb.cells:
+    for i, c in enumerate(nb.cells):
         c.metadata.pop("execution", None)
+        if "injected-parameters" in c.metadata.get("tags", []):
+            c["id"] = f"injected-parameters-{i}"
 
 
 def main(argv: list[str]) -> int:
