@@ -14,7 +14,7 @@ READY  := $(VENV)/.coal-ready
 JOBS   ?= 2
 UV_VERSION := 0.13.15
 
-LOCK_CMD = uv pip compile pyproject.toml --extra pipeline --extra dev --generate-hashes \
+LOCK_CMD = uv pip compile pyproject.toml --extra pipeline --extra study --extra dev --generate-hashes \
 	--python-version 3.11 --python-platform x86_64-manylinux_2_28 -o environment.lock
 
 .PHONY: reproduce test bench lint lock setup
