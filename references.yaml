@@ -1,7 +1,7 @@
 # Published values that the reproduction is checked against (rule `check`,
-# `python -m coal.check`). Each entry: the value, where it is published, and the
+# `python -m coal.study.check`). Each entry: the value, where it is published, and the
 # allowed relative difference |reproduced - value| / value. No tolerance may be
-# looser than 0.02 (coal.tables.MAX_TOLERANCE refuses it).
+# looser than 0.02 (coal.study.tables.MAX_TOLERANCE refuses it).
 #
 # Table I of Fele, Maestre & Camacho, "Coalitional control: a bottom-up
 # approach", ACC 2015 (doi:10.1109/ACC.2015.7171966): accumulated costs of the

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from coal import calibration as cal
 from coal.config import load_config
 from coal.simulate import simulate
+from coal.study import calibration as cal
 
 
 def test_relative_errors_signed_and_exact() -> None:

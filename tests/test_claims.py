@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coal import claims as C
 from coal.config import load_config
 from coal.results import SimulationResult
 from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.study import claims as C
 
 #: The calibrated point (notebooks/calibration.ipynb), deterministic pairing: quick, fixed runs.
 OVERRIDES = {

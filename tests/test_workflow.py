@@ -25,10 +25,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from coal.check import compare
-from coal.figures import snapshot_steps
-from coal.notebook import ParameterError, require_file, require_files, require_int
-from coal.tables import MAX_TOLERANCE, inject_markdown, load_references
+from coal.study.check import compare
+from coal.study.figures import snapshot_steps
+from coal.study.notebook import ParameterError, require_file, require_files, require_int
+from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
 
 REPO = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -301,7 +301,7 @@ def test_perturbed_result_fails_the_check_naming_the_entry(
         [
             PY,
             "-m",
-            "coal.check",
+            "coal.study.check",
             "--table",
             str(tmp_path / "table1.json"),
             "--references",

@@ -122,7 +122,7 @@ def _seeds(args: argparse.Namespace) -> int:
     import json
 
     from coal.results import atomic_write_text
-    from coal.sweep import seed_summary
+    from coal.study.seeds import seed_summary
 
     try:
         config = load_config(args.config, parse_overrides(args.overrides))

@@ -8,7 +8,7 @@ rule check:
     input:
         table="results/table1.json",
         references=REFERENCES,
-        sources=sources("coal.check"),
+        sources=sources("coal.study.check"),
     output:
         json="results/check.json",
     log:
@@ -18,7 +18,7 @@ rule check:
         "results/benchmarks/rules/check.tsv"
     params:
         python=PY,
-        module="coal.check",
+        module="coal.study.check",
     shell:
         "{params.python} -m {params.module} --table {input.table:q} --references {input.references:q} "
         "--md {log.md:q} --json {output.json:q} 2>&1 | tee {log.stderr:q}"
@@ -29,7 +29,7 @@ rule claims:
     input:
         sims=expand("results/sim/{run}.json", run=RUNS),
         seeds=expand("results/seeds/{run}.json", run=COALITIONAL),
-        sources=sources("coal.claims"),
+        sources=sources("coal.study.claims"),
     output:
         json="results/claims.json",
     log:
@@ -39,7 +39,7 @@ rule claims:
         "results/benchmarks/rules/claims.tsv"
     params:
         python=PY,
-        module="coal.claims",
+        module="coal.study.claims",
     shell:
         "{params.python} -m {params.module} --results {input.sims:q} --seeds {input.seeds:q} "
         "--json {output.json:q} --md {log.md:q} 2>&1 | tee {log.stderr:q}"
@@ -49,7 +49,7 @@ rule readme:
     """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
     input:
         table="results/table1.md",
-        sources=sources("coal.tables"),
+        sources=sources("coal.study.tables"),
     output:
         stamp="results/readme_table1.md",
     log:
@@ -60,5 +60,5 @@ rule readme:
         python=PY,
         readme="README.md",
     shell:
-        "{params.python} -m coal.tables readme --table {input.table:q} --readme {params.readme:q} "
+        "{params.python} -m coal.study.tables readme --table {input.table:q} --readme {params.readme:q} "
         "--stamp {output.stamp:q} > {log:q} 2>&1"

@@ -35,10 +35,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from coal.claims import evaluate_claims
 from coal.config import Config
 from coal.results import SimulationResult
 from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.study.claims import evaluate_claims
 
 __all__ = [
     "COO_KEYS",
@@ -213,7 +213,7 @@ class PointEvaluation:
         stage-only and chi-inclusive costs.
     claims
         Pass/fail of the claims of Section V that need no CIR run (1, 2, 3, 5,
-        6, 7; see :mod:`coal.claims`), keyed by id as a string; the
+        6, 7; see :mod:`coal.study.claims`), keyed by id as a string; the
         trajectory claims read the first seed's runs. Empty unless all four
         entries were simulated.
 

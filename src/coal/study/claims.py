@@ -4,10 +4,10 @@ Every claim is a :class:`Claim` with the statement it tests, the measured
 evidence and whether it passed. The checks read only
 :class:`~coal.results.SimulationResult` records (CEN, DEC, COO(a), COO(b),
 CIR(a), CIR(b)) and, optionally, pairing-seed summaries from
-:func:`coal.sweep.seed_summary`, so that the cost claims are checked over the
+:func:`coal.study.seeds.seed_summary`, so that the cost claims are checked over the
 whole seed spread and not for one seed only.
 
-Run as ``python -m coal.claims --results R.json ... [--seeds S.json ...]
+Run as ``python -m coal.study.claims --results R.json ... [--seeds S.json ...]
 --json claims.json --md claims.md``; the exit status is 1 if any claim fails.
 """
 
@@ -350,7 +350,7 @@ def evaluate_claims(
         Results keyed by label: ``'CEN'``, ``'DEC'``, ``'COO(a)'``,
         ``'COO(b)'``, ``'CIR(a)'``, ``'CIR(b)'``.
     seed_summaries
-        Optional :func:`coal.sweep.seed_summary` dicts keyed by label
+        Optional :func:`coal.study.seeds.seed_summary` dicts keyed by label
         (``'COO(a)'``, ``'COO(b)'``); the cost claims then hold over every seed.
     ids
         Check only these claims (default: all seven); e.g. the calibration
@@ -463,7 +463,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     """
     parser = argparse.ArgumentParser(
-        prog="python -m coal.claims", description="Check the seven claims of Section V."
+        prog="python -m coal.study.claims", description="Check the seven claims of Section V."
     )
     parser.add_argument("--results", nargs="+", required=True, help="SimulationResult JSON files")
     parser.add_argument(

@@ -1,6 +1,6 @@
 """The reference check: every reproduced Table I number within its tolerance.
 
-``python -m coal.check --table results/table1.json --references references.yaml
+``python -m coal.study.check --table results/table1.json --references references.yaml
 --md results/check.md --json results/check.json`` compares the reproduced
 value of each entry of ``references.yaml`` with the published one, using the
 values of the references file (not the copy inside the table, which could be
@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from coal.results import atomic_write_text
-from coal.tables import Reference, load_references, read_table1
+from coal.study.tables import Reference, load_references, read_table1
 
 __all__ = ["Comparison", "compare", "main", "report_markdown"]
 
@@ -118,7 +118,7 @@ def report_markdown(comparisons: Sequence[Comparison], table: str, references: s
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns 0 if every entry is within tolerance, 1 if not, 2 on bad input."""
     p = argparse.ArgumentParser(
-        prog="python -m coal.check",
+        prog="python -m coal.study.check",
         description="Compare the reproduced Table I with the published values.",
     )
     p.add_argument("--table", required=True, help="results/table1.json")
@@ -130,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         refs = load_references(args.references)
         rows = read_table1(args.table)
     except (OSError, ValueError, KeyError) as exc:
-        print(f"coal.check: error: {exc}", file=sys.stderr)
+        print(f"coal.study.check: error: {exc}", file=sys.stderr)
         return 2
     comparisons = compare(rows, refs)
     failed = [c for c in comparisons if not c.passed]
@@ -142,14 +142,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     atomic_write_text(args.json, json.dumps(verdict, indent=1) + "\n")
     for c in comparisons:
-        print(f"coal.check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
+        print(f"coal.study.check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
     if failed:
         print(
-            "coal.check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
+            "coal.study.check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
             file=sys.stderr,
         )
         return 1
-    print(f"coal.check: all {len(comparisons)} entries within tolerance")
+    print(f"coal.study.check: all {len(comparisons)} entries within tolerance")
     return 0
 
 

@@ -429,11 +429,11 @@ def inject_markdown(
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
-    """``python -m coal.tables readme --table results/table1.md --readme README.md``."""
+    """``python -m coal.study.tables readme --table results/table1.md --readme README.md``."""
     import argparse
     import sys
 
-    p = argparse.ArgumentParser(prog="python -m coal.tables")
+    p = argparse.ArgumentParser(prog="python -m coal.study.tables")
     sub = p.add_subparsers(dest="command", required=True)
     rd = sub.add_parser("readme", help="inject a Markdown table between the README markers")
     rd.add_argument("--table", required=True, help="Markdown file to inject (results/table1.md)")
@@ -445,7 +445,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     try:
         new = inject_markdown(readme.read_text(), block)
     except ValueError as exc:
-        print(f"coal.tables: error: {args.readme}: {exc}", file=sys.stderr)
+        print(f"coal.study.tables: error: {args.readme}: {exc}", file=sys.stderr)
         return 2
     if new != readme.read_text():
         atomic_write_text(readme, new)
