@@ -17,7 +17,22 @@ UV_VERSION := 0.13.15
 LOCK_CMD = uv pip compile pyproject.toml --extra pipeline --extra study --extra dev --generate-hashes \
 	--python-version 3.11 --python-platform x86_64-manylinux_2_28 -o environment.lock
 
-.PHONY: reproduce test bench lint lock setup
+# JupyterLab lives in its own venv: its server stack brings rfc3987-syntax, which
+# jsonschema then imports (about 1 s per nbformat import), and no workflow job in
+# .venv should pay that. environment-lab.lock is coal's runtime dependencies plus
+# jupyterlab, constrained by environment.lock, so every package the two share
+# (numpy, scipy, cvxpy, clarabel, ipykernel, ...) has the same version and hash,
+# and a notebook computes in the lab what it computes in the workflow.
+LAB_VENV  := .venv-lab
+LAB_BIN   := $(LAB_VENV)/bin
+LAB_READY := $(LAB_VENV)/.coal-ready
+LAB_LOCK_CMD = uv pip compile pyproject.toml --extra lab --constraint environment.lock \
+	--generate-hashes --python-version 3.11 --python-platform x86_64-manylinux_2_28 \
+	-o environment-lab.lock
+# Extra `jupyter lab` options, e.g. LAB_ARGS="--no-browser --port=8899".
+LAB_ARGS ?=
+
+.PHONY: reproduce test bench lint lock setup lab lock-lab
 
 reproduce: $(READY)
 	$(BIN)/snakemake -j$(JOBS)
@@ -55,3 +70,25 @@ $(READY): environment.lock pyproject.toml
 lock: $(READY)
 	$(BIN)/python -m pip install --disable-pip-version-check --quiet uv==$(UV_VERSION)
 	$(BIN)/$(LOCK_CMD)
+
+# JupyterLab on notebooks/, from environment-lab.lock, with the kernel `coal`
+# registered inside .venv-lab (JUPYTER_PATH puts it first, so no per-user
+# Jupyter state can shadow it).
+lab: $(LAB_READY)
+	JUPYTER_PATH=$(abspath $(LAB_VENV))/share/jupyter JUPYTER_PLATFORM_DIRS=1 \
+		$(LAB_BIN)/jupyter lab --ServerApp.root_dir=notebooks $(LAB_ARGS)
+
+$(LAB_READY): environment-lab.lock pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else \
+		"environment-lab.lock is for Python 3.11; run: make PYTHON=/path/to/python3.11 ...")'
+	test -x $(LAB_BIN)/python || $(PYTHON) -m venv $(LAB_VENV)
+	$(LAB_BIN)/python -m pip install --disable-pip-version-check --require-hashes --no-deps \
+		-r environment-lab.lock
+	$(LAB_BIN)/python -m pip install --disable-pip-version-check --no-deps --no-build-isolation \
+		-e .
+	$(LAB_BIN)/python -m ipykernel install --sys-prefix --name coal --display-name "Python (coal)"
+	touch $@
+
+lock-lab: $(READY)
+	$(BIN)/python -m pip install --disable-pip-version-check --quiet uv==$(UV_VERSION)
+	$(BIN)/$(LAB_LOCK_CMD)
