@@ -5,7 +5,10 @@
 #   make test        # same setup if needed, then the test suite
 #
 # Other targets: bench (performance benchmarks), lint (ruff, mypy, snakemake
-# --lint), lock (regenerate environment.lock from pyproject.toml).
+# --lint, the GitHub workflow and CITATION.cff against their schemas, zizmor),
+# lock (regenerate environment.lock from pyproject.toml), lab (JupyterLab on
+# notebooks/, from environment-lab.lock; lock-lab regenerates it), report
+# (results/report.html, after a run).
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
@@ -44,9 +47,12 @@ bench: $(READY)
 	$(BIN)/python benchmarks/run.py
 
 lint: $(READY)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks workflow/scripts
 	$(BIN)/mypy
-	$(BIN)/snakemake --lint
+	$(BIN)/python workflow/scripts/lint_workflow.py
+	$(BIN)/check-jsonschema --builtin-schema vendor.github-workflows .github/workflows/ci.yml
+	$(BIN)/zizmor --offline .github/workflows/
+	$(BIN)/check-jsonschema --builtin-schema vendor.citation-file-format CITATION.cff
 
 setup: $(READY)
 
