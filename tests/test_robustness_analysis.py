@@ -1,0 +1,366 @@
+"""The robustness study's analysis (coal.study.robustness, issue 10 items 4-5).
+
+Theory first: the Wilson interval against Newcombe's published values and an
+independent implementation; the consistent set on crafted rows, at both
+tolerances and on their boundaries; Morris and Sobol indices of functions whose
+ranking is known. Then the bookkeeping: failed points are counted, the verdict
+follows the margins, the summary is byte-stable. Last, the notebook through the
+workflow on the smoke preset (slow).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from SALib.sample import morris as morris_sample
+from SALib.sample import sobol as sobol_sample
+from scipy.stats import binomtest
+
+from coal.study import robustness as rb
+from coal.study.tables import Reference
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: Crafted references (not the file's): round numbers make the boundaries exact.
+REFS = {
+    "CEN": Reference("CEN", 1.40e4, "test", 0.005),
+    "DEC": Reference("DEC", 4.68e4, "test", 0.005),
+    "COO(a)": Reference("COO(a)", 1.51e4, "test", 0.005),
+    "COO(b)": Reference("COO(b)", 1.46e4, "test", 0.005),
+}
+
+
+def _row(i: int, *, status: str = "ok", margin: float = 1.0, **costs: float) -> dict[str, Any]:
+    """A points.csv row at the published values unless ``costs`` says otherwise."""
+    row: dict[str, Any] = {"point": i, "horizon": 10 + i % 2, "pairing": "sequential"}
+    for label, col in rb.TABLE1_COLUMNS.items():
+        row[col] = costs.get(col, REFS[label].value)
+        row[f"err_{col}"] = (row[col] - REFS[label].value) / REFS[label].value
+    row["max_abs_err"] = max(abs(row[f"err_{c}"]) for c in rb.TABLE1_COLUMNS.values())
+    for c in rb.CLAIMS:
+        row[c] = margin
+    if status != "ok":
+        for c in (*rb.TABLE1_COLUMNS.values(), *rb.OUTPUTS):
+            row[c] = None
+    row["status"] = status
+    return row
+
+
+# ---------------------------------------------------------------- Wilson
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "low", "high"),
+    [
+        # Newcombe (1998), Stat. Med. 17:857, Table I, method 3 (Wilson score)
+        (81, 263, 0.2553, 0.3662),
+        (15, 148, 0.0624, 0.1605),
+        (0, 20, 0.0000, 0.1611),
+        (1, 29, 0.0061, 0.1718),
+    ],
+)
+def test_wilson_matches_newcombe(k: int, n: int, low: float, high: float) -> None:
+    lo, hi = rb.wilson_interval(k, n)
+    assert lo == pytest.approx(low, abs=5e-5)
+    assert hi == pytest.approx(high, abs=5e-5)
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 1), (3, 7), (50, 100), (119, 120), (45, 45)])
+def test_wilson_matches_scipy(k: int, n: int) -> None:
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    assert rb.wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+def test_wilson_edges() -> None:
+    assert rb.wilson_interval(0, 10)[0] == 0.0
+    assert rb.wilson_interval(10, 10)[1] == 1.0
+    assert all(math.isnan(v) for v in rb.wilson_interval(0, 0))
+    with pytest.raises(ValueError, match="successes = 3, n = 2"):
+        rb.wilson_interval(3, 2)
+
+
+# ---------------------------------------------------------------- consistent set
+
+
+def test_printed_interval_is_half_a_last_digit() -> None:
+    assert rb.printed_interval(1.40e4) == (13950.0, 14050.0)
+    assert rb.printed_interval(4.68e4) == (46750.0, 46850.0)
+    assert rb.printed_interval(0.0123) == pytest.approx((0.01225, 0.01235), rel=1e-15)
+
+
+def test_consistent_set_membership_and_boundaries() -> None:
+    cen_lo, cen_hi = rb.printed_interval(REFS["CEN"].value)
+    one_hi = REFS["COO(a)"].value * (1 + rb.RELATIVE_TOL)
+    eps = 1e-6
+    rows = [
+        _row(0),  # the paper exactly: in both
+        _row(1, cen=cen_hi),  # on the printed boundary: in both
+        _row(2, cen=cen_lo),  # on the lower printed boundary: in both
+        _row(3, cen=cen_hi + eps),  # just past it: 1 % only
+        _row(4, coo_a=one_hi),  # on the 1 % boundary: 1 % only (1.51 % rounds to 1.53)
+        _row(5, coo_a=one_hi * (1 + eps)),  # just past the 1 % boundary: neither
+        _row(6, status="qp failed"),  # no costs: neither
+        _row(7, dec=REFS["DEC"].value * 0.995),  # 0.5 % low: prints 4.66 -> 1 % only
+    ]
+    masks = rb.consistent_masks(rb.Points.from_rows(rows), REFS)
+    assert np.flatnonzero(masks["printed"]).tolist() == [0, 1, 2]
+    assert np.flatnonzero(masks["within_1pct"]).tolist() == [0, 1, 2, 3, 4, 7]
+
+
+def test_intervals_come_from_the_references() -> None:
+    shifted = {**REFS, "CEN": Reference("CEN", 2.00e4, "test", 0.005)}
+    iv = rb.tolerance_intervals(shifted)
+    assert iv["printed"]["CEN"] == (19950.0, 20050.0)
+    assert iv["within_1pct"]["CEN"] == pytest.approx((19800.0, 20200.0))
+
+
+# ---------------------------------------------------------------- claims, failures
+
+
+def test_failed_rows_are_counted_not_dropped() -> None:
+    rows = [_row(i, margin=1.0 if i < 6 else -1.0) for i in range(8)]
+    rows += [_row(8 + i, status="solver: infeasible") for i in range(3)]
+    pts = rb.Points.from_rows(rows)
+    f = rb.claim_fraction(pts, "claim_1")
+    assert (f.n_points, f.n_failed, f.n_missing, f.n_evaluated, f.n_holds) == (11, 3, 0, 8, 6)
+    assert f.fraction == pytest.approx(6 / 8)
+    assert (f.bound_low, f.bound_high) == pytest.approx((6 / 11, 9 / 11))
+    summary = rb.build_summary(
+        pts, REFS, preset="test", method="grid", parameters=["horizon"], sens=None
+    )
+    assert summary["n_points"] == 11 and summary["n_ok"] == 8
+    assert summary["failures"] == {"solver: infeasible": 3}
+    md = rb.summary_markdown(summary)
+    assert "failed: 3 × solver: infeasible" in md
+    assert "6/8 = 75 % [41 %, 93 %] (+3 failed)" in md
+
+
+def test_ok_row_without_margin_is_counted_as_missing() -> None:
+    rows = [_row(0), _row(1)]
+    rows[1]["claim_2"] = None
+    f = rb.claim_fraction(rb.Points.from_rows(rows), "claim_2")
+    assert (f.n_failed, f.n_missing, f.n_evaluated) == (0, 1, 1)
+
+
+def _flip_points(fails_above: int | None) -> rb.Points:
+    """24 consistent points; claim 5 fails where horizon > ``fails_above`` (None: never)."""
+    rows = []
+    for i in range(24):
+        r = _row(i)
+        r["horizon"] = 5 + i % 8
+        if fails_above is not None and r["horizon"] > fails_above:
+            r["claim_5"] = -0.3
+        rows.append(r)
+    return rb.Points.from_rows(rows)
+
+
+def _verdict(pts: rb.Points, claim: str = "claim_5") -> rb.ClaimVerdict:
+    mask = rb.consistent_masks(pts, REFS)["within_1pct"]
+    stmts = {"claim_5": "Cooperation falls as the error falls."}
+    return {v.claim: v for v in rb.verdicts(pts, mask, ["horizon"], None, stmts)}[claim]
+
+
+def test_verdict_follows_the_margins() -> None:
+    holds = _verdict(_flip_points(None))
+    assert holds.category == "robust"
+    assert holds.sentence.startswith("Claim 5 (Cooperation falls as the error falls) is robust")
+    assert "24 of 24 points of the 1 % consistent set" in holds.sentence
+
+    fails = _verdict(_flip_points(4))  # horizon is 5..12: fails everywhere
+    assert fails.category == "refuted"
+    assert "does not survive" in fails.sentence and "0 of 24" in fails.sentence
+
+    split = _verdict(_flip_points(8))  # holds for horizon 5..8, fails for 9..12
+    assert split.category == "depends"
+    assert split.split is not None and split.split.parameter == "horizon"
+    assert split.split.where["threshold"] == 8.0
+    assert "depends on an unstated choice" in split.sentence
+    assert "horizon <= 8 (n = 12) and on 0 % above (n = 12)" in split.sentence
+    assert len({holds.sentence, fails.sentence, split.sentence}) == 3
+    # the other claims did not move
+    assert _verdict(_flip_points(8), "claim_1").category == "robust"
+
+
+def test_small_consistent_set_falls_back_to_the_whole_space() -> None:
+    rows = [_row(i, coo_b=2e4 if i > 2 else REFS["COO(b)"].value) for i in range(20)]
+    v = _verdict(rb.Points.from_rows(rows), "claim_1")
+    assert v.basis == "whole space" and v.fraction.n_evaluated == 20
+
+
+# ---------------------------------------------------------------- pinning
+
+
+def test_pinning_sees_a_pinned_and_a_free_parameter() -> None:
+    rng = np.random.default_rng(1)
+    rows = []
+    for i in range(200):
+        h, w = int(rng.integers(5, 26)), float(rng.uniform(0.01, 100))
+        # Table I fits only at horizons 13-15, whatever the input weight
+        r = _row(i, coo_a=REFS["COO(a)"].value * (1 if 13 <= h <= 15 else 1.1))
+        r["horizon"], r["input_weight"] = h, w
+        r["pairing"] = ["sequential", "random"][i % 2]
+        rows.append(r)
+    pts = rb.Points.from_rows(rows)
+    mask = rb.consistent_masks(pts, REFS)["within_1pct"]
+    h = rb.pinning(pts, "horizon", mask)
+    assert h.verdict == "pinned" and h.inside == [13.0, 15.0] and h.statistic > 0.5
+    assert h.p_value == pytest.approx(1 / (rb.N_PERMUTATIONS + 1))
+    assert rb.pinning(pts, "input_weight", mask).verdict == "free"
+    pairing = rb.pinning(pts, "pairing", mask)
+    assert not pairing.ordered and pairing.verdict == "free"
+    assert sum(pairing.whole.values()) == 200
+
+
+# ---------------------------------------------------------------- sensitivity
+
+PROBLEM = {"num_vars": 3, "names": ["x0", "x1", "x2"], "bounds": [[0.0, 1.0]] * 3}
+
+
+def _linear(x: np.ndarray) -> np.ndarray:
+    return 10 * x[:, 0] + x[:, 1]  # x2 inert
+
+
+def _points_for(y: np.ndarray, failed: tuple[int, ...] = ()) -> rb.Points:
+    rows = [
+        {"point": i, "status": "qp failed" if i in failed else "ok", "claim_1": v}
+        for i, v in enumerate(y.tolist())
+    ]
+    for i in failed:
+        rows[i]["claim_1"] = None
+    return rb.Points.from_rows(rows)
+
+
+def test_morris_ranks_a_known_function() -> None:
+    x = morris_sample.sample(PROBLEM, 12, num_levels=4, seed=3)
+    out = rb.sensitivity("morris", PROBLEM, x, _points_for(_linear(x)), ("claim_1",))
+    assert out is not None
+    s = out["claim_1"]
+    assert [p for p, _ in s.ranking()] == ["x0", "x1", "x2"]
+    # a linear function: every elementary effect is its coefficient
+    assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
+    assert s.indices["sigma"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+    assert (s.n_groups, s.n_dropped) == (12, 0)
+
+
+def test_morris_drops_incomplete_trajectories_and_counts_them() -> None:
+    x = morris_sample.sample(PROBLEM, 12, num_levels=4, seed=3)
+    y = _linear(x)
+    y[5] = np.nan  # trajectory 1 (rows 4-7): an ok point without a value
+    pts = _points_for(y, failed=(0, 13))  # trajectories 0 and 3: failed runs
+    s = rb.sensitivity("morris", PROBLEM, x, pts, ("claim_1",))["claim_1"]  # type: ignore[index]
+    assert (s.n_groups, s.n_dropped) == (12, 3)
+    assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
+
+
+def test_sobol_ranks_a_known_function() -> None:
+    x = sobol_sample.sample(PROBLEM, 512, calc_second_order=False, seed=3)
+    out = rb.sensitivity("saltelli", PROBLEM, x, _points_for(_linear(x)), ("claim_1",))
+    assert out is not None
+    s = out["claim_1"]
+    assert [p for p, _ in s.ranking()] == ["x0", "x1", "x2"]
+    # variance shares of 10 x0 + x1 with uniform inputs: 100/101, 1/101, 0
+    assert s.indices["S1"] == pytest.approx([100 / 101, 1 / 101, 0.0], abs=0.05)
+    assert s.indices["ST"] == pytest.approx([100 / 101, 1 / 101, 0.0], abs=0.05)
+    assert all(c > 0 for c in s.indices["ST_conf"][:2])
+
+
+def test_designs_without_sensitivity_give_none() -> None:
+    x = np.random.default_rng(0).random((8, 3))
+    assert rb.sensitivity("lhs", PROBLEM, x, _points_for(_linear(x))) is None
+    with pytest.raises(ValueError, match="does not match"):
+        rb.sensitivity("morris", PROBLEM, x[:, :2], _points_for(_linear(x)))
+
+
+# ---------------------------------------------------------------- the summary files
+
+
+def test_summary_is_byte_stable_at_12_digits(tmp_path: Path) -> None:
+    rows = [_row(i, margin=(-1) ** i / 3) for i in range(10)]
+    pts = rb.Points.from_rows(rows)
+    summary = rb.build_summary(pts, REFS, preset="t", method="grid", parameters=[], sens=None)
+    a, b = tmp_path / "a", tmp_path / "b"
+    rb.write_summary(summary, a / "s.json", a / "s.md")
+    rb.write_summary(summary, b / "s.json", b / "s.md")
+    assert (a / "s.json").read_bytes() == (b / "s.json").read_bytes()
+    assert (a / "s.md").read_bytes() == (b / "s.md").read_bytes()
+    text = (a / "s.json").read_text()
+    assert "NaN" not in text
+    floats = re.findall(r"(?<![\w.])-?\d+\.\d+(?:e[-+]?\d+)?", text)
+    assert floats, "the summary holds floats"
+    digits = [len(re.sub(r"e.*|[-.]", "", f).lstrip("0")) for f in floats]
+    assert max(digits) <= 12 and max(digits) >= 10  # Wilson bounds are irrational
+    data = json.loads(text)
+    assert data["claims"]["claim_1"]["whole_space"]["n_holds"] == 5
+
+
+def test_read_points_refuses_a_shuffled_file(tmp_path: Path) -> None:
+    path = tmp_path / "points.csv"
+    rows = [_row(1), _row(0)]
+    cols = list(rows[0])
+    path.write_text(
+        ",".join(cols)
+        + "\n"
+        + "\n".join(",".join("" if r[c] is None else str(r[c]) for c in cols) for r in rows)
+        + "\n"
+    )
+    with pytest.raises(ValueError, match="'point' must be 0, 1"):
+        rb.read_points(path)
+
+
+def test_readme_injection(tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{rb.README_START}\nold\n{rb.README_END}\n\nrest\n")
+    summary = tmp_path / "summary.md"
+    summary.write_text("new block\n")
+    stamp = tmp_path / "stamp.md"
+    args = ["readme", "--summary", str(summary), "--readme", str(readme), "--stamp", str(stamp)]
+    assert rb._main(args) == 0
+    assert readme.read_text() == f"# x\n\n{rb.README_START}\nnew block\n{rb.README_END}\n\nrest\n"
+    assert stamp.read_text() == "new block\n"
+
+
+# ---------------------------------------------------------------- through the workflow
+
+
+@pytest.mark.slow
+def test_notebook_runs_on_the_smoke_preset(tmp_path: Path) -> None:
+    """`snakemake robustness --config sweep=smoke` in a copy: summary, figures, HTML."""
+    ignore = shutil.ignore_patterns(
+        ".git", ".venv", ".snakemake", "results", "figures", "__pycache__", ".*_cache"
+    )
+    root = tmp_path / "repo"
+    shutil.copytree(REPO, root, ignore=ignore)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SNAKEMAKE")}
+    env["PYTHONPATH"] = str(root / "src")
+    env["JUPYTER_PATH"] = str(Path(sys.prefix) / "share" / "jupyter")
+    readme = (root / "README.md").read_text()
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-j2", "--config", "sweep=smoke", "--", "robustness"],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    out = root / "results" / "robustness" / "smoke"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["preset"] == "smoke"
+    assert summary["n_points"] == len((out / "points.csv").read_text().splitlines()) - 1
+    assert len(summary["verdict"]) == 7
+    for name in ("robustness_space.png", "robustness_claims.png", "sensitivity.png"):
+        assert (out / "figures" / name).stat().st_size > 0
+    assert (root / "results" / "notebooks" / "robustness_smoke.html").stat().st_size > 0
+    # a smoke run writes neither the committed figures nor the README
+    assert not (root / "figures" / "sensitivity.png").exists()
+    assert (root / "README.md").read_text() == readme
