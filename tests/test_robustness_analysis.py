@@ -191,6 +191,12 @@ def test_verdict_follows_the_margins() -> None:
     assert _verdict(_flip_points(8), "claim_1").category == "robust"
 
 
+def test_too_few_points_are_inconclusive() -> None:
+    rows = [_row(i, margin=1.0 if i else -1.0) for i in range(8)]  # 7/8: [53 %, 98 %]
+    v = _verdict(rb.Points.from_rows(rows), "claim_1")
+    assert v.category == "inconclusive" and "Too few points" in v.sentence
+
+
 def test_small_consistent_set_falls_back_to_the_whole_space() -> None:
     rows = [_row(i, coo_b=2e4 if i > 2 else REFS["COO(b)"].value) for i in range(20)]
     v = _verdict(rb.Points.from_rows(rows), "claim_1")

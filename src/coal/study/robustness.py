@@ -61,7 +61,6 @@ __all__ = [
     "ALPHA",
     "CLAIMS",
     "CONFIDENCE",
-    "DEPENDS_UPPER",
     "ERRORS",
     "MIN_SET_SIZE",
     "N_PERMUTATIONS",
@@ -120,12 +119,12 @@ CONFIDENCE = 0.95
 #: Four in five, not "all": a continuous margin near 0 at a few points on the
 #: edge of the set is not a refutation. It needs >= 16 points that all hold.
 ROBUST_LOWER = 0.8
-#: A claim *depends on an unstated choice* when the Wilson upper bound is below
-#: :data:`DEPENDS_UPPER` (it fails on a fifth or more of the consistent set, with
-#: 95 % confidence) and it is not refuted.
-DEPENDS_UPPER = 0.8
 #: A claim is *refuted* when even the Wilson upper bound is at most this: with
 #: 95 % confidence it holds on at most one point in five of the consistent set.
+#: It *depends on an unstated choice* when the whole interval lies strictly
+#: between this and :data:`ROBUST_LOWER`: it holds on a fifth or more of the set
+#: and fails on a fifth or more, both with 95 % confidence. An interval that
+#: straddles either threshold is *inconclusive*: the sweep is too small to say.
 REFUTED_UPPER = 0.2
 #: Below this many points the consistent set is too small for a distribution
 #: (pinning, splits) or a verdict; the verdict then falls back to the whole space.
@@ -781,8 +780,10 @@ class ClaimVerdict:
     statement
         The paper's claim in words (from ``results/claims.json``), or ``''``.
     category
-        ``'robust'``, ``'depends'`` (on an unstated choice), ``'refuted'``,
-        ``'inconclusive'`` (the interval straddles a threshold), or ``'no data'``.
+        Where the Wilson interval of the share lies: ``'robust'`` (at or above
+        :data:`ROBUST_LOWER`), ``'refuted'`` (at or below :data:`REFUTED_UPPER`),
+        ``'depends'`` (on an unstated choice: strictly between the two),
+        ``'inconclusive'`` (it straddles a threshold), or ``'no data'``.
     basis
         The set the verdict is computed on: the 1 % consistent set, or the whole
         space when that set has fewer than :data:`MIN_SET_SIZE` evaluated points.
@@ -816,7 +817,7 @@ def _category(f: ClaimFraction) -> str:
         return "robust"
     if f.high <= REFUTED_UPPER:
         return "refuted"
-    if f.high < DEPENDS_UPPER:
+    if f.low > REFUTED_UPPER and f.high < ROBUST_LOWER:
         return "depends"
     return "inconclusive"
 
@@ -926,6 +927,11 @@ def verdict_text(
         "inconclusive": "is inconclusive",
     }[category]
     text = f"{what} {head}: it {share}."
+    if category == "inconclusive":
+        text += (
+            f" Too few points to place the 95 % interval on one side of "
+            f"{_pct(ROBUST_LOWER)} or {_pct(REFUTED_UPPER)}."
+        )
     if category != "robust" and best is not None:
         text += f" The choice that decides it is {best.parameter}: {_split_words(best)}."
     elif category != "robust" and driver is not None:
@@ -968,8 +974,11 @@ def build_summary(
     everywhere = np.ones(len(points), dtype=bool)
     sets = {"whole_space": everywhere, **masks}
     # parameters fixed by the design cannot be pinned; derived ones (anchored
-    # state_weight, source_max) vary with the design and are included
-    varying = [c for c in points.config_keys if len(set(points[c].tolist())) > 1]
+    # state_weight, source_max) vary with the design and are included, after it
+    derived = [
+        c for c in points.config_keys if c not in parameters and len(set(points[c].tolist())) > 1
+    ]
+    varying = [*parameters, *derived]
     status = points["status"]
     failures: dict[str, int] = {}
     for s in status[~points.ok].tolist():
@@ -988,7 +997,6 @@ def build_summary(
             "printed_digits": PRINTED_DIGITS,
             "confidence": CONFIDENCE,
             "robust_lower": ROBUST_LOWER,
-            "depends_upper": DEPENDS_UPPER,
             "refuted_upper": REFUTED_UPPER,
             "min_set_size": MIN_SET_SIZE,
             "pinned_statistic": PINNED_STATISTIC,
@@ -1345,8 +1353,10 @@ class _SpaceLike(Protocol):
 def _same(csv_value: Any, value: Any) -> bool:
     if value is None:
         return str(csv_value) in ("", "None", "null", "nan")
-    if isinstance(value, bool | str):
-        return str(csv_value) == str(value)
+    if isinstance(value, bool):  # the sweep writes booleans as true/false
+        return str(csv_value).lower() == str(value).lower()
+    if isinstance(value, str):
+        return str(csv_value) == value
     try:
         return math.isclose(float(csv_value), float(value), rel_tol=1e-10, abs_tol=0.0)
     except (TypeError, ValueError):
