@@ -19,6 +19,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/notebooks.smk"
 include: "workflow/rules/check.smk"
+include: "workflow/rules/robustness.smk"
 include: "workflow/rules/robustness_analysis.smk"
 
 

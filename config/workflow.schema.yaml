@@ -6,7 +6,7 @@ description: >
   refused before any job runs.
 type: object
 additionalProperties: false
-required: [pairing_seeds, n_snapshots, calibration_quick]
+required: [pairing_seeds, n_snapshots, calibration_quick, sweep, sweep_chunk_size]
 properties:
   pairing_seeds:
     description: "Random-pairing seeds behind the COO/CIR means of Table I (at least one, no repeats)."
@@ -27,3 +27,13 @@ properties:
     description: "Run notebooks/calibration.ipynb in its quick mode (rule `calibration` only)."
     type: boolean
     default: false
+  sweep:
+    description: "Preset of the robustness study: the space file config/sweep/<sweep>.yaml (smoke, laptop, full)."
+    type: string
+    pattern: "^[A-Za-z0-9_-]+$"
+    default: laptop
+  sweep_chunk_size:
+    description: "Points per sweep job (the merged points.csv is the same for every chunk size)."
+    type: integer
+    minimum: 1
+    default: 10

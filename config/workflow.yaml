@@ -13,3 +13,14 @@ n_snapshots: 8
 
 # Passed to notebooks/calibration.ipynb (rule `calibration`, not part of the default target).
 calibration_quick: false
+
+# The robustness study (issue 10; rules in workflow/rules/robustness*.smk, not part of the
+# default target): the parameter space config/sweep/<sweep>.yaml, run by `snakemake -j2
+# robustness`. smoke: a handful of points (tests); laptop: Morris screening, <= 15 min on
+# 2 cores (committed); full: Sobol indices, for a cluster.
+sweep: laptop
+
+# Points per sweep job. The merged points.csv does not depend on it (nor on -j); a killed
+# sweep reruns only its unfinished chunks. 10 points is ~1 min of work, so a kill loses
+# little, and the 2 cores stay balanced.
+sweep_chunk_size: 10

@@ -80,6 +80,23 @@ def _parser() -> argparse.ArgumentParser:
     seeds.add_argument(
         "--out", metavar="FILE", required=True, help="where to write the summary JSON"
     )
+
+    # -- coal sweep (robustness study; coal.study.sweep is imported only when it runs) --
+    sweep = sub.add_parser(
+        "sweep",
+        help="evaluate Table I and the claims at every point of a parameter space (CSV)",
+        description="Evaluate the points of a space file (config/sweep/*.yaml) and write one "
+        "CSV row per point. Same as python -m coal.study.sweep run.",
+    )
+    sweep.add_argument("--space", required=True, metavar="FILE", help="space YAML")
+    sweep.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
+    sweep_sel = sweep.add_mutually_exclusive_group()
+    sweep_sel.add_argument("--points", metavar="A:B", default=None, help="only points A..B-1")
+    sweep_sel.add_argument("--chunk", metavar="I/N", default=None, help="only chunk I of N")
+    sweep.add_argument(
+        "--timings", metavar="FILE.csv", default=None, help="write runtime_s here instead"
+    )
+    sweep.add_argument("--no-progress", action="store_true", help="never show a progress bar")
     return p
 
 
@@ -88,6 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "seeds":
         return _seeds(args)
+    if args.command == "sweep":
+        return _sweep(args)
     try:
         config = load_config(args.config, parse_overrides(args.overrides))
         _check_cost(args.scheme, args.cost)
@@ -144,6 +163,13 @@ def _seeds(args: argparse.Namespace) -> int:
         f"{summary['mean']:.6g}, std {summary['std']:.3g} -> {args.out}"
     )
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """``coal sweep``: lazily imports the study's batch runner (not needed by ``coal run``)."""
+    from coal.study.sweep import run_command
+
+    return run_command(args)
 
 
 def _check_out(out: str) -> None:

@@ -1,0 +1,555 @@
+"""The batch runner of the robustness study: Table I and the claims at every point of a space.
+
+``coal sweep --space config/sweep/laptop.yaml --out points.csv [--points A:B | --chunk I/N]``
+(or ``python -m coal.study.sweep run ...``) evaluates the points of a
+:class:`~coal.study.space.Space` and writes one CSV row per point, in the
+design's order, with the columns :data:`COLUMNS`:
+
+* ``point``: the row's index in the design;
+* every config key (the point's resolved configuration);
+* ``cen, dec, coo_a, coo_b``: Table I's accumulated costs (``table_cost``
+  decides whether chi is included); COO is the mean over the space's
+  ``pairing_seeds`` when ``pairing: random``, the single run otherwise, as in
+  the main pipeline's Table I;
+* ``coo_a_std, coo_b_std``: the seed spread (ddof = 1; 0 for one run);
+* ``err_*``: ``(value - paper) / paper`` against ``references.yaml``, computed
+  from the cost as written; ``max_abs_err``: the largest ``|err_*|``;
+* ``claim_1 ... claim_7``: each claim's signed margin (positive: it holds),
+  from :mod:`coal.study.claims`; the trajectory claims read the runs at the
+  point's ``seed``, CIR is run at that seed only (its trajectories are the
+  claim-4 evidence, its costs are not in Table I's checked entries);
+* ``status``: ``ok``, or the reason the point failed (a ``SolverError``
+  keeps its row, with NaN where nothing could be computed);
+* ``runtime_s``: the point's wall time in the batch. With ``--timings FILE``
+  it goes to that file instead and the column is left empty, so that the
+  results file is byte-identical from run to run (the workflow does this).
+
+Floats are written with 12 significant digits, which absorbs cross-machine
+rounding of the last bits, so the CSV is byte-stable.
+
+A batch shares, between its points, the import, one
+:class:`~coal.simulate.ControllerBank` per distinct MPC data
+(:attr:`ControllerBank.MPC_KEYS`; points sharing a bank run consecutively, so
+the bank's caches carry over) and every run whose inputs are identical: CEN and
+DEC do not depend on the bargaining keys, no run depends on ``table_cost``, and
+only random pairing depends on the seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import inspect
+import io
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coal.config import Config, ConfigError, load_schema
+from coal.mpc import SolverError
+from coal.results import SimulationResult, atomic_write_text
+from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.study.space import Space, SpaceError, load_space
+
+__all__ = [
+    "CLAIM_IDS",
+    "COLUMNS",
+    "CONFIG_KEYS",
+    "DIGITS",
+    "Batch",
+    "claim_margins",
+    "evaluate_point",
+    "format_value",
+    "main",
+    "merge_chunks",
+    "parse_selection",
+    "read_rows",
+    "run_points",
+    "run_sweep",
+]
+
+#: Significant digits of every float written.
+DIGITS = 12
+CLAIM_IDS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7)
+CONFIG_KEYS: tuple[str, ...] = tuple(load_schema()["properties"])
+#: Table I's entries: column name -> (label in references.yaml, scheme, cost index).
+ENTRIES: dict[str, tuple[str, str, str | None]] = {
+    "cen": ("CEN", "cen", None),
+    "dec": ("DEC", "dec", None),
+    "coo_a": ("COO(a)", "coo", "a"),
+    "coo_b": ("COO(b)", "coo", "b"),
+}
+COLUMNS: tuple[str, ...] = (
+    "point",
+    *CONFIG_KEYS,
+    *ENTRIES,
+    "coo_a_std",
+    "coo_b_std",
+    *(f"err_{e}" for e in ENTRIES),
+    "max_abs_err",
+    *(f"claim_{i}" for i in CLAIM_IDS),
+    "status",
+    "runtime_s",
+)
+#: Solutions a bank keeps across runs (same player, bit-identical state: no re-solve). CIR
+#: after COO, and runs that differ only in lifetime or pairing, revisit COO's states.
+SOLUTION_CACHE = 20_000
+_HAS_SOLUTION_CACHE = "solution_cache" in inspect.signature(ControllerBank).parameters
+#: Keys that a CEN or DEC run never reads (they drive only the bargaining or the report).
+_NOT_READ_BY_CEN_DEC = frozenset(
+    {"bargaining_period", "coalition_lifetime", "pairing", "seed", "standing_chi", "table_cost"}
+)
+
+
+# ---------------------------------------------------------------- claim margins
+# ADAPTER: until coal.study.claims provides `claim_margins(results, seed_summaries)
+# -> dict[int, float]` (the claims engineer's signed margins), the margin is the
+# verdict's sign only: +1.0 if the claim holds, -1.0 if not. As soon as the function
+# exists it is used, with no change here; then delete the fallback.
+def claim_margins(
+    results: Mapping[str, SimulationResult], seed_summaries: Mapping[str, dict[str, Any]]
+) -> dict[int, float]:
+    """Signed margin of each claim of Sec. V (positive when it holds), keyed by claim id."""
+    from coal.study import claims
+
+    margins = getattr(claims, "claim_margins", None)
+    if margins is not None:
+        return {int(k): float(v) for k, v in margins(results, seed_summaries).items()}
+    return {  # ADAPTER fallback: sign only
+        c.id: 1.0 if c.passed else -1.0 for c in claims.evaluate_claims(results, seed_summaries)
+    }
+
+
+# ---------------------------------------------------------------- formatting
+
+
+def format_value(value: Any) -> str:
+    """Return a CSV cell: floats at :data:`DIGITS` significant digits, ``None`` empty."""
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if math.isnan(v):
+            return "nan"
+        return f"{v:.{DIGITS}g}"
+    return str(value)
+
+
+def _round(v: float) -> float:
+    return float(format_value(v)) if math.isfinite(v) else v
+
+
+# ---------------------------------------------------------------- one batch
+
+
+class Batch:
+    """What the points of one batch share: banks, runs, and the published values.
+
+    Parameters
+    ----------
+    references
+        ``references.yaml``: the paper's Table I (read with
+        :func:`coal.study.tables.load_references`).
+    pairing_seeds
+        Seeds averaged at a ``pairing: random`` point.
+
+    """
+
+    def __init__(self, references: str | Path, pairing_seeds: Sequence[int]) -> None:
+        from coal.study.tables import load_references
+
+        refs = load_references(references)
+        self.paper = {col: refs[label].value for col, (label, _, _) in ENTRIES.items()}
+        self.pairing_seeds = tuple(int(s) for s in pairing_seeds)
+        self._bank_key: tuple[Any, ...] | None = None
+        self._bank: ControllerBank | None = None
+        self._runs: dict[tuple[Any, ...], SimulationResult | SolverError] = {}
+        self._costs: dict[tuple[Any, ...], tuple[float, float] | SolverError] = {}
+        self.n_banks = 0
+        self.n_simulations = 0
+
+    @staticmethod
+    def bank_key(config: Config) -> tuple[Any, ...]:
+        """Return the MPC data that decides whether two points can share a bank."""
+        return tuple(getattr(config, k) for k in ControllerBank.MPC_KEYS)
+
+    def bank(self, config: Config) -> ControllerBank:
+        """Return the bank for ``config``: the current one if compatible, else a new one."""
+        key = self.bank_key(config)
+        if self._bank is None or key != self._bank_key:
+            network = network_from_config(config)
+            if _HAS_SOLUTION_CACHE:  # a state revisited by a later run is not solved again
+                self._bank = ControllerBank(network, config, solution_cache=SOLUTION_CACHE)
+            else:
+                self._bank = ControllerBank(network, config)
+            self._bank_key = key
+            self.n_banks += 1
+        return self._bank
+
+    @staticmethod
+    def run_key(config: Config, scheme: str, cost: str | None) -> tuple[Any, ...]:
+        """Everything the run reads: two runs with the same key are the same run."""
+        d = config.to_dict()
+        del d["table_cost"]  # only chooses which of the two accumulated costs is reported
+        if scheme in ("cen", "dec"):
+            d = {k: v for k, v in d.items() if k not in _NOT_READ_BY_CEN_DEC}
+        elif d["pairing"] != "random":
+            del d["seed"]  # only random pairing draws from the seed
+        return (scheme, cost, *sorted(d.items()))
+
+    def run(self, config: Config, scheme: str, cost: str | None) -> SimulationResult:
+        """Return the run of ``scheme`` at ``config``, simulated once per batch.
+
+        The result's ``config`` is ``config``'s (a shared run may have been
+        simulated under another ``table_cost`` or lifetime, which it never read).
+        """
+        key = self.run_key(config, scheme, cost)
+        r = self._runs.get(key)
+        if r is None:
+            try:
+                r = simulate(config, scheme, cost, bank=self.bank(config))
+                self.n_simulations += 1
+            except SolverError as exc:
+                r = exc
+            self._runs[key] = r
+        if isinstance(r, SolverError):
+            raise r
+        return dataclasses.replace(r, config=config.to_dict())
+
+    def costs(self, config: Config, scheme: str, cost: str | None) -> tuple[float, float]:
+        """Return ``(accumulated_cost, accumulated_cost_with_chi)`` of a run (not kept whole)."""
+        key = self.run_key(config, scheme, cost)
+        c = self._costs.get(key)
+        if c is None:
+            try:
+                r = self.run_uncached(config, scheme, cost)
+                c = (r.accumulated_cost, r.accumulated_cost_with_chi)
+            except SolverError as exc:
+                c = exc
+            self._costs[key] = c
+        if isinstance(c, SolverError):
+            raise c
+        return c
+
+    def run_uncached(self, config: Config, scheme: str, cost: str | None) -> SimulationResult:
+        """Simulate without keeping the result (a seed that only enters a mean)."""
+        key = self.run_key(config, scheme, cost)
+        r = self._runs.get(key)
+        if isinstance(r, SimulationResult):
+            return r
+        self.n_simulations += 1
+        return simulate(config, scheme, cost, bank=self.bank(config))
+
+
+def _table(config: Config, stage: float, with_chi: float) -> float:
+    return with_chi if config.table_cost == "stage_plus_chi" else stage
+
+
+def evaluate_point(config: Config, batch: Batch) -> dict[str, Any]:
+    """Table I, the errors and the claim margins at one point (no ``point``/``runtime_s``).
+
+    Returns
+    -------
+    dict
+        Column -> value for every column of :data:`COLUMNS` but ``point`` and
+        ``runtime_s``. A ``SolverError`` gives ``status = 'SolverError: ...'``
+        and NaN for what it prevented.
+
+    """
+    row: dict[str, Any] = {k: getattr(config, k) for k in CONFIG_KEYS}
+    for col in (*ENTRIES, "coo_a_std", "coo_b_std", *(f"err_{e}" for e in ENTRIES)):
+        row[col] = math.nan
+    row["max_abs_err"] = math.nan
+    row.update({f"claim_{i}": math.nan for i in CLAIM_IDS})
+    seeds = batch.pairing_seeds if config.pairing == "random" else (config.seed,)
+    try:
+        results: dict[str, SimulationResult] = {}
+        summaries: dict[str, dict[str, Any]] = {}
+        for col, (label, scheme, cost) in ENTRIES.items():
+            if cost is None:
+                r = batch.run(config, scheme, None)
+                results[label] = r
+                row[col] = _table(config, r.accumulated_cost, r.accumulated_cost_with_chi)
+                continue
+            # the run the trajectory claims read (and the figures would show): at `seed`
+            results[label] = batch.run(config, scheme, cost)
+            stage, with_chi = [], []
+            for s in seeds:
+                st, wc = batch.costs(config.replace(seed=s), scheme, cost)
+                stage.append(st)
+                with_chi.append(wc)
+            table = np.asarray([_table(config, a, b) for a, b in zip(stage, with_chi, strict=True)])
+            row[col] = float(table.mean())
+            row[f"{col}_std"] = float(table.std(ddof=1)) if len(seeds) > 1 else 0.0
+            # the same record as `coal seeds` (coal.study.seeds.seed_summary) writes
+            summaries[label] = {
+                "scheme": scheme,
+                "cost": cost,
+                "seeds": list(seeds),
+                "accumulated_cost": stage,
+                "accumulated_cost_with_chi": with_chi,
+                "table_cost": config.table_cost,
+                "mean": row[col],
+                "std": row[f"{col}_std"],
+            }
+        for cost in ("a", "b"):
+            results[f"CIR({cost})"] = batch.run(config, "cir", cost)
+    except SolverError as exc:
+        row["status"] = f"SolverError: {exc}"
+        _errors(row, batch)
+        return row
+    _errors(row, batch)
+    margins = claim_margins(results, summaries)
+    for i in CLAIM_IDS:
+        row[f"claim_{i}"] = float(margins[i])
+    row["status"] = "ok"
+    return row
+
+
+def _errors(row: dict[str, Any], batch: Batch) -> None:
+    """Relative errors from the costs as they are written (so they are byte-stable too)."""
+    errs = []
+    for col, paper in batch.paper.items():
+        v = row[col]
+        if math.isfinite(v):
+            row[f"err_{col}"] = (_round(v) - paper) / paper
+            errs.append(abs(row[f"err_{col}"]))
+    if len(errs) == len(batch.paper):
+        row["max_abs_err"] = max(errs)
+
+
+# ---------------------------------------------------------------- many points
+
+
+def run_points(
+    configs: Mapping[int, Config],
+    batch: Batch,
+    progress: Callable[[int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Evaluate points (index -> config) in one batch; rows come back in index order.
+
+    The points are evaluated grouped by bank (groups in order of their first
+    point), so that each bank is built once and its caches serve every point
+    that can use them.
+    """
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i in sorted(configs):
+        groups.setdefault(Batch.bank_key(configs[i]), []).append(i)
+    rows: dict[int, dict[str, Any]] = {}
+    for indices in groups.values():
+        for i in indices:
+            t0 = time.perf_counter()
+            row = {"point": i, **evaluate_point(configs[i], batch)}
+            row["runtime_s"] = time.perf_counter() - t0
+            rows[i] = row
+            if progress is not None:
+                progress(i)
+    return [rows[i] for i in sorted(rows)]
+
+
+def parse_selection(n_points: int, points: str | None = None, chunk: str | None = None) -> range:
+    """Return the indices of ``--points A:B`` (half-open, clipped) or ``--chunk I/N`` (0-based).
+
+    ``--chunk I/N`` splits ``0..n_points-1`` into ``N`` contiguous parts whose
+    sizes differ by at most one (``numpy.array_split``'s rule).
+
+    Raises
+    ------
+    SpaceError
+        If the selection is malformed; the message names the option and what is allowed.
+
+    """
+    if points is not None and chunk is not None:
+        raise SpaceError("--points and --chunk are not allowed together: give one")
+    if points is not None:
+        a, sep, b = points.partition(":")
+        try:
+            lo = int(a) if a.strip() else 0
+            hi = int(b) if b.strip() else n_points
+        except ValueError:
+            lo, hi, sep = -1, -1, ""
+        if not sep or lo < 0 or hi < lo:
+            raise SpaceError(f"--points {points!r} is not allowed: give A:B with 0 <= A <= B")
+        return range(min(lo, n_points), min(hi, n_points))
+    if chunk is not None:
+        i_s, sep, n_s = chunk.partition("/")
+        try:
+            i, n = int(i_s), int(n_s)
+        except ValueError:
+            i, n, sep = -1, 0, ""
+        if not sep or n < 1 or not 0 <= i < n:
+            raise SpaceError(f"--chunk {chunk!r} is not allowed: give I/N with 0 <= I < N")
+        base, extra = divmod(n_points, n)
+        lo = i * base + min(i, extra)
+        return range(lo, lo + base + (1 if i < extra else 0))
+    return range(n_points)
+
+
+def run_sweep(
+    space: Space,
+    indices: Iterable[int] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Evaluate the space's points ``indices`` (default: all) in one batch; rows in index order."""
+    points = space.points()
+    chosen = range(len(points)) if indices is None else list(indices)
+    base = Config(**space._base)
+    configs = {i: base.replace(**points[i]) for i in chosen}
+    return run_points(configs, Batch(space.references, space.pairing_seeds), progress)
+
+
+def _csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([format_value(r.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def write_rows(
+    rows: Sequence[Mapping[str, Any]], out: str | Path, timings: str | Path | None = None
+) -> None:
+    """Write the rows as CSV, atomically; with ``timings``, ``runtime_s`` goes there instead."""
+    if timings is not None:
+        atomic_write_text(timings, _csv_text(rows, ("point", "runtime_s")))
+        rows = [{**r, "runtime_s": None} for r in rows]
+    atomic_write_text(out, _csv_text(rows, COLUMNS))
+
+
+def read_rows(path: str | Path) -> list[dict[str, str]]:
+    """Return the rows of a sweep CSV as text, with its header checked against :data:`COLUMNS`."""
+    with Path(path).open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != COLUMNS:
+            raise ValueError(f"{str(path)!r} is not a sweep CSV: its columns are not {COLUMNS}")
+        return list(reader)
+
+
+def merge_chunks(
+    chunks: Sequence[str | Path],
+    out: str | Path,
+    n_points: int,
+    timings: Sequence[str | Path] = (),
+    timings_out: str | Path | None = None,
+) -> None:
+    """Merge chunk CSVs into one, in point order; every point ``0..n_points-1`` exactly once.
+
+    The merged file's bytes depend only on the rows, not on how they were chunked.
+
+    Raises
+    ------
+    ValueError
+        If a point is missing or repeated.
+
+    """
+    rows = [r for c in chunks for r in read_rows(c)]
+    rows.sort(key=lambda r: int(r["point"]))
+    got = [int(r["point"]) for r in rows]
+    if got != list(range(n_points)):
+        missing = sorted(set(range(n_points)) - set(got))
+        raise ValueError(
+            f"chunks hold points {len(got)} rows, expected 0..{n_points - 1} once each"
+            + (f"; missing {missing[:5]}" if missing else "; some are repeated")
+        )
+    if timings_out is not None:
+        t_rows = []
+        for t in timings:
+            with Path(t).open(newline="") as fh:
+                t_rows += list(csv.DictReader(fh))
+        t_rows.sort(key=lambda r: int(r["point"]))
+        atomic_write_text(timings_out, _csv_text(t_rows, ("point", "runtime_s")))
+    atomic_write_text(out, _csv_text(rows, COLUMNS))
+
+
+# ---------------------------------------------------------------- command line
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of ``coal sweep`` (shared with ``python -m coal.study.sweep run``)."""
+    p.add_argument("--space", required=True, metavar="FILE", help="space YAML (config/sweep/)")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
+    sel = p.add_mutually_exclusive_group()
+    sel.add_argument("--points", metavar="A:B", default=None, help="only points A..B-1")
+    sel.add_argument("--chunk", metavar="I/N", default=None, help="only chunk I of N (0-based)")
+    p.add_argument(
+        "--timings",
+        metavar="FILE.csv",
+        default=None,
+        help="write runtime_s here and leave the column empty in --out (byte-stable results)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``coal sweep``: evaluate the selected points and write them; returns the exit status."""
+    try:
+        space = load_space(args.space)
+        indices = parse_selection(space.n_points(), args.points, args.chunk)
+        for path in (args.out, args.timings):
+            if path is not None and Path(path).is_dir():
+                raise SpaceError(f"--out {path!r} is not allowed: it is a directory")
+    except (SpaceError, ConfigError, ValueError) as exc:
+        print(f"coal sweep: error: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    if sys.stderr.isatty() and not args.no_progress:
+        from tqdm import tqdm
+
+        with tqdm(total=len(indices), desc=f"sweep {space.preset}", unit="point") as bar:
+
+            def tick(_i: int) -> None:
+                bar.update()
+
+            rows = run_sweep(space, indices, tick)
+    else:
+        rows = run_sweep(space, indices)
+    try:
+        write_rows(rows, args.out, args.timings)
+    except OSError as exc:
+        print(f"coal sweep: error: cannot write {args.out!r}: {exc.strerror}", file=sys.stderr)
+        return 2
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(
+        f"sweep {space.preset}: {len(rows)} points ({failed} failed) in "
+        f"{time.perf_counter() - t0:.1f} s -> {args.out}"
+    )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m coal.study.sweep run ...`` (as ``coal sweep``) or ``merge ...``."""
+    parser = argparse.ArgumentParser(prog="python -m coal.study.sweep", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_run_arguments(sub.add_parser("run", help="evaluate points of a space (as coal sweep)"))
+    m = sub.add_parser("merge", help="merge chunk CSVs into one, in point order")
+    m.add_argument("--space", required=True, metavar="FILE", help="the space the chunks are of")
+    m.add_argument("--out", required=True, metavar="FILE.csv")
+    m.add_argument("--timings-out", default=None, metavar="FILE.csv")
+    m.add_argument("--timings", nargs="*", default=[], metavar="CHUNK_TIMINGS.csv")
+    m.add_argument("--chunks", nargs="+", required=True, metavar="CHUNK.csv")
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        return run_command(args)
+    try:
+        n = load_space(args.space).n_points()
+        merge_chunks(args.chunks, args.out, n, args.timings, args.timings_out)
+    except (SpaceError, ValueError, OSError) as exc:
+        print(f"coal sweep merge: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"merged {len(args.chunks)} chunks, {n} points -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
