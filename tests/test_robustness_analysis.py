@@ -225,6 +225,10 @@ def test_pinning_sees_a_pinned_and_a_free_parameter() -> None:
     pairing = rb.pinning(pts, "pairing", mask)
     assert not pairing.ordered and pairing.verdict == "free"
     assert sum(pairing.whole.values()) == 200
+    pins = [h, rb.pinning(pts, "input_weight", mask)]
+    text = rb.pinning_text(pins, int(mask.sum()))
+    assert "pins down horizon; leaves free input_weight." in text
+    assert "too few" in rb.pinning_text(pins, rb.MIN_SET_SIZE - 1)
 
 
 # ---------------------------------------------------------------- sensitivity
@@ -256,6 +260,10 @@ def test_morris_ranks_a_known_function() -> None:
     assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
     assert s.indices["sigma"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
     assert (s.n_groups, s.n_dropped) == (12, 0)
+    assert rb.influence(out) == pytest.approx([("x0", 1.0), ("x1", 0.1), ("x2", 0.0)])
+    assert "most influential parameters are x0 (1.00), x1 (0.10)" in rb.influence_text(
+        rb.influence(out), "morris"
+    )
 
 
 def test_morris_drops_incomplete_trajectories_and_counts_them() -> None:

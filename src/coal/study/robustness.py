@@ -86,8 +86,11 @@ __all__ = [
     "claim_fraction",
     "consistent_masks",
     "in_intervals",
+    "influence",
+    "influence_text",
     "load_statements",
     "pinning",
+    "pinning_text",
     "plot_claims",
     "plot_consistent_set",
     "plot_sensitivity",
@@ -939,6 +942,68 @@ def verdict_text(
     return text
 
 
+def influence(sens: Mapping[str, Sensitivity] | None) -> list[tuple[str, float]]:
+    """Each parameter's influence over all outputs, most influential first.
+
+    Morris: the mean over outputs of mu* / (the output's largest mu*), so that
+    every output weighs the same whatever its scale (outputs with no effect at
+    all are left out). Sobol: the mean total index ST. Empty without indices.
+    """
+    if not sens:
+        return []
+    rows = []
+    for s in sens.values():
+        if not s.indices:
+            continue
+        if s.method == "morris":
+            mu = np.asarray(s.indices["mu_star"], dtype=float)
+            top = float(np.nanmax(mu)) if np.isfinite(mu).any() else 0.0
+            if top > 0:
+                rows.append(mu / top)
+        else:
+            rows.append(np.asarray(s.indices["ST"], dtype=float))
+    if not rows:
+        return []
+    names = next(iter(sens.values())).parameters
+    score = np.nanmean(np.vstack(rows), axis=0)
+    return sorted(zip(names, map(float, score), strict=True), key=lambda t: (-t[1], t[0]))
+
+
+def pinning_text(pins: Sequence[Pinning], n_set: int) -> str:
+    """Say in one sentence what Table I pins down, from :func:`pinning` of every parameter."""
+    if n_set < MIN_SET_SIZE:
+        return (
+            f"Only {n_set} point(s) reproduce Table I within {100 * RELATIVE_TOL:g} %: too few "
+            f"(fewer than {MIN_SET_SIZE}) to tell which parameters Table I pins down."
+        )
+    groups = {
+        verdict: [p.parameter for p in pins if p.verdict == verdict]
+        for verdict in ("pinned", "constrained", "free", "undetermined")
+    }
+    parts = [
+        f"{words} {', '.join(groups[key])}"
+        for key, words in (
+            ("pinned", "pins down"),
+            ("constrained", "constrains"),
+            ("free", "leaves free"),
+            ("undetermined", "cannot say about"),
+        )
+        if groups[key]
+    ]
+    return f"Table I (the {n_set} points within {100 * RELATIVE_TOL:g} %) " + "; ".join(parts) + "."
+
+
+def influence_text(ranked: Sequence[tuple[str, float]], method: str, top: int = 3) -> str:
+    """Name the most and least influential parameters over all outputs, in one sentence."""
+    if not ranked:
+        return f"The {method} design gives no sensitivity indices."
+    measure = "mean share of the largest Morris mu*" if method == "morris" else "mean Sobol ST"
+    head = ", ".join(f"{p} ({v:.2f})" for p, v in ranked[:top])
+    tail = ", ".join(f"{p} ({v:.2f})" for p, v in ranked[-top:] if (p, v) not in ranked[:top])
+    text = f"Over all outputs ({measure}), the most influential parameters are {head}"
+    return text + (f"; the least, {tail}." if tail else ".")
+
+
 # ---- the summary record -------------------------------------------------------------
 
 
@@ -984,6 +1049,8 @@ def build_summary(
     for s in status[~points.ok].tolist():
         failures[str(s)] = failures.get(str(s), 0) + 1
     v = verdicts(points, masks["within_1pct"], parameters, sens, statements)
+    pins = {k: [pinning(points, p, m) for p in varying] for k, m in masks.items()}
+    ranked = influence(sens)
     return {
         "study": "robustness of the conclusions of Sec. V (Fele, Maestre & Camacho, ACC 2015)",
         "preset": preset,
@@ -1010,7 +1077,7 @@ def build_summary(
         "consistent_set": {
             k: {"n": int(m.sum()), "points": np.flatnonzero(m).tolist()} for k, m in masks.items()
         },
-        "pinning": {k: [asdict(pinning(points, p, m)) for p in varying] for k, m in masks.items()},
+        "pinning": {k: [asdict(p) for p in ps] for k, ps in pins.items()},
         "claims": {
             c: {k: asdict(claim_fraction(points, c, m)) for k, m in sets.items()} for c in CLAIMS
         },
@@ -1018,7 +1085,12 @@ def build_summary(
         "sensitivity": None
         if sens is None
         else {k: {**asdict(s), "ranking": s.ranking()} for k, s in sens.items()},
+        "influence": ranked,
         "verdicts": [asdict(x) for x in v],
+        "findings": [
+            pinning_text(pins["within_1pct"], int(masks["within_1pct"].sum())),
+            influence_text(ranked, method),
+        ],
         "verdict": [x.sentence for x in v],
     }
 
@@ -1123,7 +1195,7 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
             top = ", ".join(f"`{p}` ({v:.3g})" for p, v in x["ranking"][:3]) or x["note"]
             lines.append(f"| `{out}` | {top} | {x['n_dropped']} |")
     lines += ["", "**The verdict.**", ""]
-    lines += [f"- {t}" for t in s["verdict"]]
+    lines += [f"- {t}" for t in [*s["findings"], *s["verdict"]]]
     return "\n".join(lines) + "\n"
 
 
