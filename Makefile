@@ -35,7 +35,7 @@ LAB_LOCK_CMD = uv pip compile pyproject.toml --extra lab --constraint environmen
 # Extra `jupyter lab` options, e.g. LAB_ARGS="--no-browser --port=8899".
 LAB_ARGS ?=
 
-.PHONY: reproduce test bench lint lock setup lab lock-lab
+.PHONY: reproduce test bench lint lock setup lab lock-lab report
 
 reproduce: $(READY)
 	$(BIN)/snakemake -j$(JOBS)
@@ -45,6 +45,18 @@ test: $(READY)
 
 bench: $(READY)
 	$(BIN)/python benchmarks/run.py
+
+# One page with every figure, table, check and rendered notebook of the last run,
+# each with its caption (workflow/report/); run the workflow first. It is built
+# even when the check fails: the check's report is a log and is kept. The
+# robustness study is on it once its committed preset has been run.
+# The page lists the configuration it is given: pass the run's, e.g.
+# REPORT_CONFIG="steps=30", after `snakemake --config steps=30`.
+REPORT_TARGETS ?= all $(if $(wildcard results/robustness/laptop/summary.md),robustness)
+REPORT_CONFIG ?=
+report: $(READY)
+	$(BIN)/snakemake --report results/report.html $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
+		-- $(REPORT_TARGETS)
 
 lint: $(READY)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts

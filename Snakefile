@@ -15,11 +15,14 @@ configfile: "src/coal/config/defaults.yaml"
 configfile: "config/workflow.yaml"
 
 
+# `make report`: snakemake --report results/report.html (captions in workflow/report/).
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/notebooks.smk"
 include: "workflow/rules/check.smk"
-include: "workflow/rules/robustness.smk"
 include: "workflow/rules/robustness_analysis.smk"
 
 
@@ -37,3 +40,12 @@ rule all:
         "results/notebooks/table1.html",
         "results/notebooks/fig_states.html",
         "results/notebooks/fig_coalitions.html",
+        # The check's and the claims' Markdown reports are logs of their rules, so that they
+        # survive the failure they explain; report() reads only inputs and outputs, so they
+        # enter the report page here.
+        check_md=report(
+            "results/check.md", caption="workflow/report/check.rst", category="Checks"
+        ),
+        claims_md=report(
+            "results/claims.md", caption="workflow/report/claims.rst", category="Checks"
+        ),

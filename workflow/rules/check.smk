@@ -1,6 +1,8 @@
 # The checks, part of the default target: a number out of tolerance or a claim
 # of the paper that does not hold fails the workflow. Each writes its Markdown
-# report as a log, so the report survives the failure that it explains.
+# report as a log, so the report survives the failure that it explains. The
+# report page (`make report`) takes both from rule all's input (Snakefile):
+# report() reads only inputs and outputs.
 
 
 rule check:

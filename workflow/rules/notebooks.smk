@@ -32,6 +32,8 @@ CALIBRATION = {
     "json": "results/calibration.json",
     "html": "results/notebooks/calibration.html",
 }
+# `make report` (snakemake --report): each artifact shown on the page has a caption here.
+CAPTIONS = "../report"
 
 
 rule table1:
@@ -44,7 +46,14 @@ rule table1:
         sources=notebook_sources("notebooks/table1.ipynb"),
         renderer=RENDERER,
     output:
-        **TABLE1,
+        json=TABLE1["json"],
+        csv=TABLE1["csv"],
+        md=report(TABLE1["md"], caption=f"{CAPTIONS}/table1.rst", category="Table I"),
+        html=report(
+            TABLE1["html"],
+            caption=f"{CAPTIONS}/notebook_table1.rst",
+            category="Rendered notebooks",
+        ),
     log:
         notebook="results/notebooks/table1.ipynb",
         stderr="results/logs/table1.log",
@@ -71,7 +80,13 @@ rule fig_states:
         sources=notebook_sources("notebooks/fig_states.ipynb"),
         renderer=RENDERER,
     output:
-        **FIG_STATES,
+        png=report(FIG_STATES["png"], caption=f"{CAPTIONS}/fig_states.rst", category="Figures"),
+        pdf=FIG_STATES["pdf"],
+        html=report(
+            FIG_STATES["html"],
+            caption=f"{CAPTIONS}/notebook_fig_states.rst",
+            category="Rendered notebooks",
+        ),
     log:
         notebook="results/notebooks/fig_states.ipynb",
         stderr="results/logs/fig_states.log",
@@ -95,7 +110,15 @@ rule fig_coalitions:
         sources=notebook_sources("notebooks/fig_coalitions.ipynb"),
         renderer=RENDERER,
     output:
-        **FIG_COALITIONS,
+        png=report(
+            FIG_COALITIONS["png"], caption=f"{CAPTIONS}/fig_coalitions.rst", category="Figures"
+        ),
+        pdf=FIG_COALITIONS["pdf"],
+        html=report(
+            FIG_COALITIONS["html"],
+            caption=f"{CAPTIONS}/notebook_fig_coalitions.rst",
+            category="Rendered notebooks",
+        ),
     log:
         notebook="results/notebooks/fig_coalitions.ipynb",
         stderr="results/logs/fig_coalitions.log",

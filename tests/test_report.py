@@ -1,0 +1,131 @@
+"""`make report`: one self-contained page with every artifact, each with its caption.
+
+The page is built in a temporary copy of the repository (helpers from
+``test_workflow``), after a short run whose numbers are far from the paper's, so the
+reference check fails: the page must still be built, and it must show why.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shlex
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from test_workflow import PY, REPO, SMALL, TIMEOUT, _copy_repo, _env, _snakemake
+
+CAPTIONS = REPO / "workflow/report"
+#: Every item of the page: path -> (category, caption file).
+ITEMS = {
+    "results/table1.md": ("Table I", "table1.rst"),
+    "figures/states.png": ("Figures", "fig_states.rst"),
+    "figures/coalitions.png": ("Figures", "fig_coalitions.rst"),
+    "results/check.md": ("Checks", "check.rst"),
+    "results/claims.md": ("Checks", "claims.rst"),
+    "results/notebooks/table1.html": ("Rendered notebooks", "notebook_table1.rst"),
+    "results/notebooks/fig_states.html": ("Rendered notebooks", "notebook_fig_states.rst"),
+    "results/notebooks/fig_coalitions.html": (
+        "Rendered notebooks",
+        "notebook_fig_coalitions.rst",
+    ),
+}
+
+
+def _script_json(html: str, script_id: str, var: str) -> object:
+    """The JSON value assigned to ``var`` in the page's ``<script id=script_id>``."""
+    m = re.search(rf'<script id="{script_id}">\s*var {var} = ', html)
+    assert m, f"no <script id={script_id!r}> with `var {var}` in the report"
+    value, _ = json.JSONDecoder().raw_decode(html[m.end() :])
+    return value
+
+
+def _lead(caption_file: str) -> str:
+    """The caption's bold opening words, as the page renders them."""
+    m = re.match(r"\*\*(.+?)\*\*", (CAPTIONS / caption_file).read_text())
+    assert m, f"{caption_file} does not open with a bold phrase"
+    return m.group(1)
+
+
+def test_every_caption_file_is_used_and_exists() -> None:
+    sources = "\n".join(
+        p.read_text() for p in [REPO / "Snakefile", *(REPO / "workflow/rules").glob("*.smk")]
+    )
+    named = set(re.findall(r"([\w-]+\.rst)", sources))
+    present = {p.name for p in CAPTIONS.glob("*.rst")}
+    assert {"workflow.rst", *(c for _, c in ITEMS.values())} <= named
+    assert named <= present, f"captions named but missing: {sorted(named - present)}"
+    # robustness.rst waits for the robustness rule's report() wrapper
+    unused = present - named - {"robustness.rst"}
+    assert not unused, f"caption files no rule uses: {sorted(unused)}"
+
+
+def test_readme_links_the_report() -> None:
+    readme = (REPO / "README.md").read_text()
+    assert "make report" in readme and "results/report.html" in readme
+
+
+@pytest.mark.slow
+def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
+    tmp_path: Path,
+) -> None:
+    if shutil.which("make") is None:
+        pytest.fail("make is not installed")
+    root = _copy_repo(tmp_path / "repo")
+    run = _snakemake(root, "-j2", *SMALL)
+    # A 12-step run is far from Table I: the check fails, everything else is built.
+    out = (run.stdout + run.stderr)[-4000:]
+    assert run.returncode != 0, "the short run was expected to fail the reference check"
+    assert (root / "results/check.md").is_file(), f"the check did not run:\n{out}"
+    assert not (root / "results/check.json").exists(), out
+    assert "**FAIL**" in (root / "results/check.md").read_text()
+
+    bin_dir = Path(PY).parent
+    config = " ".join(map(shlex.quote, SMALL[1:]))  # the run's, so the page lists it
+    proc = subprocess.run(
+        [
+            "make",
+            "--no-print-directory",
+            "report",
+            f"BIN={bin_dir}",
+            f"READY={REPO / '.venv/.coal-ready'}",
+            f"REPORT_CONFIG={config}",
+        ],
+        cwd=root,
+        env=_env(root),
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    html = (root / "results/report.html").read_text()
+
+    results = _script_json(html, "results", "results")
+    categories = _script_json(html, "categories", "categories")
+    assert isinstance(results, dict) and isinstance(categories, dict)
+    assert set(ITEMS) <= set(results), sorted(results)
+    for path, (category, caption_file) in ITEMS.items():
+        entry = results[path]
+        # the page embeds the file itself, byte for byte
+        data = base64.b64decode(entry["data_uri"].split("base64,", 1)[1])
+        assert data == (root / path).read_bytes(), path
+        assert _lead(caption_file) in entry["caption"], (path, entry["caption"][:300])
+        assert any(path in files for files in categories[category].values()), (path, category)
+
+    # Captions that include their file show its content on the page.
+    assert "# Reference check" in results["results/check.md"]["caption"]
+    assert "**FAIL**" in results["results/check.md"]["caption"]
+    assert "Claims of Section V" in results["results/claims.md"]["caption"]
+    assert "| Scheme |" in results["results/table1.md"]["caption"]
+    snapshots = yaml.safe_load((root / "config/workflow.yaml").read_text())["n_snapshots"]
+    assert f"as {snapshots} grid snapshots" in results["figures/coalitions.png"]["caption"]
+
+    # The workflow description cites the paper and lists this run's configuration.
+    desc = html[html.find('<script id="workflow-desc">') :]
+    assert "10.1109/ACC.2015.7171966" in desc
+    assert re.search(r"steps</tt> = <tt[^>]*>12<", desc), desc[:3000]
