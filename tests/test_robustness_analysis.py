@@ -260,7 +260,9 @@ def test_morris_ranks_a_known_function() -> None:
     assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
     assert s.indices["sigma"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
     assert (s.n_groups, s.n_dropped) == (12, 0)
-    assert rb.influence(out) == pytest.approx([("x0", 1.0), ("x1", 0.1), ("x2", 0.0)])
+    ranked = rb.influence(out)
+    assert [p for p, _ in ranked] == ["x0", "x1", "x2"]
+    assert [v for _, v in ranked] == pytest.approx([1.0, 0.1, 0.0], abs=1e-12)
     assert "most influential parameters are x0 (1.00), x1 (0.10)" in rb.influence_text(
         rb.influence(out), "morris"
     )
