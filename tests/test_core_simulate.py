@@ -68,9 +68,9 @@ def check_result(
         r.accumulated_cost + r.coop_cost.sum(), rel=1e-12
     )
     network_links = set(net.links)
-    if r.scheme in ("cen", "dec"):  # fixed structures that pay no cooperation cost
-        labels = np.zeros(M) if r.scheme == "cen" else np.arange(M)
-        assert np.all(r.players == labels) and not r.events and r.cost is None
+    if r.scheme.rule in ("cen", "dec"):  # fixed structures that pay no cooperation cost
+        labels = np.zeros(M) if r.scheme.rule == "cen" else np.arange(M)
+        assert np.all(r.players == labels) and not r.events and r.scheme.cost is None
         assert all(not step for step in r.links) and np.all(r.coop_cost == 0.0)
         return
     for k in range(T):
@@ -89,18 +89,18 @@ def check_result(
                 chi_paid["b"] += len(inside)
         if c.standing_chi == "index":
             # every coalition pays its internal chi each step; index (b): the enabled links
-            assert r.coop_cost[k] == chi_paid[str(r.cost)]
+            assert r.coop_cost[k] == chi_paid[str(r.scheme.cost)]
         else:
             # 'zero': a merger pays its whole chi12 once, at the step it forms
             formed = [e.chi12 for e in r.events if e.step == k and e.merged]
             assert r.coop_cost[k] == pytest.approx(sum(formed), rel=1e-15, abs=0.0)
     for e in r.events:
-        assert e.step % c.bargaining_period == 0 and e.rule == r.scheme
+        assert e.step % c.bargaining_period == 0 and e.rule == r.scheme.rule
         n1, n2 = len(e.p1), len(e.p2)
         i, j = e.link
         assert e.link in network_links and (i in e.p1) != (j in e.p1)
         assert (i in e.p2) != (j in e.p2)
-        if r.cost == "b":
+        if r.scheme.cost == "b":
             assert e.chi12 == n1 + n2 - 1  # n_l1 + n_l2 + 1 with n_l = |P| - 1
         else:
             assert e.chi12 == (n1 + n2) ** 2
@@ -116,7 +116,7 @@ def check_result(
         now = _groups(r, e.step)
         if e.merged:
             assert union in now.values()
-            if r.cost == "b":  # the merger pays for exactly the links it has enabled
+            if r.scheme.cost == "b":  # the merger pays for exactly the links it has enabled
                 assert sum(1 for a, _ in r.links[e.step] if a in union) == e.chi12
         else:
             assert union not in now.values()
@@ -328,7 +328,7 @@ def _assert_same(a: SimulationResult, b: SimulationResult) -> None:
         np.testing.assert_array_equal(x, y, err_msg=name)
     for name in (
         "scheme",
-        "cost",
+        "network",
         "config",
         "flow_labels",
         "links",

@@ -9,39 +9,43 @@ merger, ``J12*``. Every cost includes its cooperation cost chi:
 
 COO merges iff eq. (12) holds; CIR splits ``J12*`` with the two-player
 Shapley value, eq. (13), and merges iff both players gain, eq. (14).
+
+Both the bargaining criterion and the pairing rule are pluggable: a
+researcher registers a new one with :func:`register_criterion` or
+:func:`register_pairing` (or passes it straight to the controller), and the
+closed loop uses it without any change.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coal.coalitions import Coalition, Link, player_links
+from coal.scheme import COST_INDICES, CostIndex
 
 if TYPE_CHECKING:  # only a type: reading results must not load the controllers
     from coal.mpc import MPCSolution
 
 __all__ = [
     "COST_INDICES",
+    "CRITERIA",
     "PAIRINGS",
-    "RULES",
     "BargainingEvent",
+    "Criterion",
+    "PairingRule",
     "bargain",
     "chi_merger",
     "chi_standing",
     "pair_players",
+    "register_criterion",
+    "register_pairing",
     "shapley",
 ]
-
-CostIndex = Literal["a", "b"]
-Rule = Literal["coo", "cir"]
-COST_INDICES: tuple[str, ...] = ("a", "b")
-RULES: tuple[str, ...] = ("coo", "cir")
-PAIRINGS: tuple[str, ...] = ("random", "imbalance", "sequential")
 
 
 def chi_merger(cost: CostIndex, p1: Coalition, p2: Coalition) -> float:
@@ -117,8 +121,54 @@ class BargainingEvent:
         return cls(**{**d, "p1": tuple(d["p1"]), "p2": tuple(d["p2"]), "link": tuple(d["link"])})
 
 
-def bargain(
-    rule: Rule,
+class Criterion(Protocol):
+    """A bargaining criterion: decides whether ``p1`` and ``p2`` merge.
+
+    It receives the pair, the link over which they would connect, the three
+    optimal plans (``P1``, ``P2``, ``P1 u P2``) and the three cooperation costs,
+    and returns the :class:`BargainingEvent` that records its decision.
+    """
+
+    def __call__(
+        self,
+        step: int,
+        p1: Coalition,
+        p2: Coalition,
+        link: Link,
+        sol1: MPCSolution,
+        sol2: MPCSolution,
+        sol12: MPCSolution,
+        chi1: float,
+        chi2: float,
+        chi12: float,
+    ) -> BargainingEvent:
+        """Return the event recording whether the pair merges."""
+        ...
+
+
+#: Bargaining criteria by name; COO and CIR are built in.
+CRITERIA: dict[str, Criterion] = {}
+
+
+def register_criterion(name: str) -> Callable[[Criterion], Criterion]:
+    """Register a bargaining criterion under ``name`` (a decorator)."""
+
+    def add(fn: Criterion) -> Criterion:
+        CRITERIA[name] = fn
+        return fn
+
+    return add
+
+
+def _costs(
+    sol1: MPCSolution, sol2: MPCSolution, sol12: MPCSolution, chi1: float, chi2: float, chi12: float
+) -> tuple[float, float, float]:
+    # eq. (9) for i = 1, 2 and eq. (5) for the merger: every J* includes its chi
+    return chi1 + sol1.cost, chi2 + sol2.cost, chi12 + sol12.cost
+
+
+@register_criterion("coo")
+def coo(
     step: int,
     p1: Coalition,
     p2: Coalition,
@@ -130,39 +180,149 @@ def bargain(
     chi2: float,
     chi12: float,
 ) -> BargainingEvent:
-    """Decide whether ``p1`` and ``p2`` merge, by COO (eq. (12)) or CIR (eq. (13)-(14))."""
-    J1 = chi1 + sol1.cost  # eq. (9) for i = 1
-    J2 = chi2 + sol2.cost
-    J12 = chi12 + sol12.cost  # eq. (5)
-    apart = J1 + J2
-    common = dict(step=step, rule=rule, p1=p1.key, p2=p2.key, link=link, J1=J1, J2=J2, J12=J12,
-                  chi1=chi1, chi2=chi2, chi12=chi12)  # fmt: skip
-    if rule == "coo":
-        # eq. (12): form the coalition iff J12* <= J1* + J2*
-        return BargainingEvent(**common, merged=bool(J12 <= apart))  # type: ignore[arg-type]
-    if rule == "cir":
-        phi1, phi2 = shapley(J1, J2, J12)
-        # eq. (14): phi_i <= J_i for both. phi_i - J_i = (J12 - J1 - J2) / 2 exactly, so test
-        # that: comparing the rounded phi_i with J_i could decide a tie unlike eq. (12).
-        merged = bool(0.5 * (J12 - apart) <= 0.0)
-        in_p1 = np.isin(np.array(sol12.nodes), p1.key)
-        own1 = float(sol12.node_cost[in_p1].sum()) + 0.5 * chi12
-        own2 = float(sol12.node_cost[~in_p1].sum()) + 0.5 * chi12
-        return BargainingEvent(
-            **common,  # type: ignore[arg-type]
-            merged=merged,
-            phi1=phi1,
-            phi2=phi2,
-            side_payment1=phi1 - own1,
-            side_payment2=phi2 - own2,
-        )
-    raise ValueError(f"unknown bargaining rule {rule!r}; allowed: 'coo', 'cir'")
+    """COO, eq. (12): form the coalition iff ``J12* <= J1* + J2*``."""
+    J1, J2, J12 = _costs(sol1, sol2, sol12, chi1, chi2, chi12)
+    return BargainingEvent(
+        step, "coo", p1.key, p2.key, link, J1, J2, J12, chi1, chi2, chi12,
+        merged=bool(J12 <= J1 + J2),
+    )  # fmt: skip
+
+
+@register_criterion("cir")
+def cir(
+    step: int,
+    p1: Coalition,
+    p2: Coalition,
+    link: Link,
+    sol1: MPCSolution,
+    sol2: MPCSolution,
+    sol12: MPCSolution,
+    chi1: float,
+    chi2: float,
+    chi12: float,
+) -> BargainingEvent:
+    """CIR, eq. (13)-(14): split ``J12*`` by the Shapley value; merge iff both gain."""
+    J1, J2, J12 = _costs(sol1, sol2, sol12, chi1, chi2, chi12)
+    phi1, phi2 = shapley(J1, J2, J12)
+    # eq. (14): phi_i <= J_i for both. phi_i - J_i = (J12 - J1 - J2) / 2 exactly, so test
+    # that: comparing the rounded phi_i with J_i could decide a tie unlike eq. (12).
+    merged = bool(0.5 * (J12 - (J1 + J2)) <= 0.0)
+    in_p1 = np.isin(np.array(sol12.nodes), p1.key)
+    own1 = float(sol12.node_cost[in_p1].sum()) + 0.5 * chi12
+    own2 = float(sol12.node_cost[~in_p1].sum()) + 0.5 * chi12
+    return BargainingEvent(
+        step, "cir", p1.key, p2.key, link, J1, J2, J12, chi1, chi2, chi12,
+        merged=merged, phi1=phi1, phi2=phi2,
+        side_payment1=phi1 - own1, side_payment2=phi2 - own2,
+    )  # fmt: skip
+
+
+def bargain(
+    rule: str,
+    step: int,
+    p1: Coalition,
+    p2: Coalition,
+    link: Link,
+    sol1: MPCSolution,
+    sol2: MPCSolution,
+    sol12: MPCSolution,
+    chi1: float,
+    chi2: float,
+    chi12: float,
+) -> BargainingEvent:
+    """Decide whether ``p1`` and ``p2`` merge by the registered criterion ``rule``."""
+    criterion = CRITERIA.get(rule)
+    if criterion is None:
+        raise ValueError(f"unknown bargaining rule {rule!r}; allowed: {', '.join(CRITERIA)}")
+    return criterion(step, p1, p2, link, sol1, sol2, sol12, chi1, chi2, chi12)
+
+
+@dataclass(frozen=True)
+class PairingContext:
+    """What a pairing rule may look at: the state, the set-point and the run's generator."""
+
+    x: NDArray[np.float64] | None
+    setpoint: float
+    rng: np.random.Generator | None
+
+
+class PairingRule(Protocol):
+    """A pairing rule: the order in which candidate pairs are considered.
+
+    ``candidates[k] = (a, b, link)`` joins players ``structure[a]`` and
+    ``structure[b]``; the rule returns candidate indices, best first. Pairs are
+    then accepted greedily, so every rule gives a maximal matching.
+    """
+
+    def __call__(
+        self,
+        structure: Sequence[Coalition],
+        candidates: Sequence[tuple[int, int, Link]],
+        context: PairingContext,
+    ) -> Sequence[int]:
+        """Return candidate indices, best first."""
+        ...
+
+
+#: Pairing rules by name; ``random``, ``imbalance`` and ``sequential`` are built in.
+PAIRINGS: dict[str, PairingRule] = {}
+
+
+def register_pairing(name: str) -> Callable[[PairingRule], PairingRule]:
+    """Register a pairing rule under ``name`` (a decorator)."""
+
+    def add(fn: PairingRule) -> PairingRule:
+        PAIRINGS[name] = fn
+        return fn
+
+    return add
+
+
+@register_pairing("random")
+def _random(
+    structure: Sequence[Coalition],
+    candidates: Sequence[tuple[int, int, Link]],
+    context: PairingContext,
+) -> Sequence[int]:
+    """Uniformly shuffled."""
+    if context.rng is None:
+        raise ValueError("random pairing needs an rng")
+    return [int(k) for k in context.rng.permutation(len(candidates))]
+
+
+@register_pairing("sequential")
+def _sequential(
+    structure: Sequence[Coalition],
+    candidates: Sequence[tuple[int, int, Link]],
+    context: PairingContext,
+) -> Sequence[int]:
+    """In the network's link order."""
+    return list(range(len(candidates)))
+
+
+@register_pairing("imbalance")
+def _imbalance(
+    structure: Sequence[Coalition],
+    candidates: Sequence[tuple[int, int, Link]],
+    context: PairingContext,
+) -> Sequence[int]:
+    """Largest difference of mean deviation from the set-point first.
+
+    In a flow network the benefit of cooperating comes from moving water from a
+    full player to an empty one.
+    """
+    if context.x is None:
+        raise ValueError("imbalance pairing needs the state x")
+    x = context.x
+    dev = [float(np.mean(x[list(p.nodes)]) - context.setpoint) for p in structure]
+    gap = [abs(dev[a] - dev[b]) for a, b, _ in candidates]
+    return sorted(range(len(candidates)), key=lambda k: (-round(gap[k], 12), k))
 
 
 def pair_players(
     structure: Sequence[Coalition],
     links: Sequence[Link],
-    pairing: str,
+    pairing: str | PairingRule,
     *,
     rng: np.random.Generator | None = None,
     x: NDArray[np.float64] | None = None,
@@ -172,13 +332,13 @@ def pair_players(
 
     Each player is in at most one pair, and only players joined by a network
     link are paired. The candidate links are visited in an order set by
-    ``pairing`` and accepted greedily, which gives a maximal matching:
+    ``pairing`` (a registered name or a :class:`PairingRule`) and accepted
+    greedily, which gives a maximal matching. Built in:
 
     * ``'random'``: uniformly shuffled (needs ``rng``);
     * ``'sequential'``: in the network's link order;
     * ``'imbalance'``: largest difference of mean deviation from the set-point
-      first (needs ``x``): in a flow network the benefit of cooperating comes
-      from moving water from a full player to an empty one.
+      first (needs ``x``).
 
     Returns
     -------
@@ -188,20 +348,13 @@ def pair_players(
 
     """
     candidates = player_links(structure, links)
-    if pairing == "random":
-        if rng is None:
-            raise ValueError("random pairing needs an rng")
-        order = list(rng.permutation(len(candidates)))
-    elif pairing == "sequential":
-        order = list(range(len(candidates)))
-    elif pairing == "imbalance":
-        if x is None:
-            raise ValueError("imbalance pairing needs the state x")
-        dev = [float(np.mean(x[list(p.nodes)]) - setpoint) for p in structure]
-        gap = [abs(dev[a] - dev[b]) for a, b, _ in candidates]
-        order = sorted(range(len(candidates)), key=lambda k: (-round(gap[k], 12), k))
+    if isinstance(pairing, str):
+        rule = PAIRINGS.get(pairing)
+        if rule is None:
+            raise ValueError(f"unknown pairing {pairing!r}; allowed: {', '.join(PAIRINGS)}")
     else:
-        raise ValueError(f"unknown pairing {pairing!r}; allowed: {', '.join(PAIRINGS)}")
+        rule = pairing
+    order = rule(structure, candidates, PairingContext(x=x, setpoint=setpoint, rng=rng))
     used: set[int] = set()
     pairs = []
     for k in order:

@@ -1,4 +1,8 @@
-"""Command line: ``coal run --scheme coo --cost b --out result.json``."""
+"""Command line: ``coal run --scheme coo --cost b [--network FILE.yaml] --out result.json``.
+
+Also ``coal seeds`` (one scheme over pairing seeds), ``coal sweep`` (the
+robustness study), ``coal keys`` (the settable parameters) and ``coal --version``.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +12,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from coal.bargaining import COST_INDICES
-from coal.config import ConfigError, load_config, parse_overrides
+from coal import __version__
+from coal.config import ConfigError, load_config, load_schema, parse_overrides
 from coal.mpc import SolverError
-from coal.simulate import SCHEMES, simulate
+from coal.network import FlowNetwork, NetworkError, load_network
+from coal.scheme import COST_INDICES, RULES, Scheme, SchemeError
+from coal.simulate import simulate
 
 __all__ = ["main"]
 
@@ -24,6 +30,7 @@ def _parser() -> argparse.ArgumentParser:
             "under centralized, decentralized or coalitional control."
         ),
     )
+    p.add_argument("--version", action="version", version=f"coal {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     run = sub.add_parser(
         "run",
@@ -32,8 +39,10 @@ def _parser() -> argparse.ArgumentParser:
             "Run one closed-loop simulation. Parameters come from the packaged defaults, "
             "then --config FILE, then each --set KEY=VALUE. Prints the accumulated cost."
         ),
+        epilog=_keys_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    run.add_argument("--scheme", required=True, choices=SCHEMES, help="control scheme")
+    run.add_argument("--scheme", required=True, choices=RULES, help="control scheme")
     run.add_argument(
         "--cost",
         choices=COST_INDICES,
@@ -49,6 +58,12 @@ def _parser() -> argparse.ArgumentParser:
         dest="overrides",
         help="override one parameter, e.g. --set horizon=12 (repeatable)",
     )
+    run.add_argument(
+        "--network",
+        metavar="FILE",
+        default=None,
+        help="YAML network file (nodes, links, sources, sinks, positions) instead of the grid",
+    )
     run.add_argument("--out", metavar="FILE", required=True, help="where to write the result JSON")
     run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
 
@@ -58,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Run one scheme for each pairing seed (controllers compiled once) and "
         "write the per-seed accumulated costs, their mean and spread.",
     )
-    seeds.add_argument("--scheme", required=True, choices=SCHEMES, help="control scheme")
+    seeds.add_argument("--scheme", required=True, choices=RULES, help="control scheme")
     seeds.add_argument("--cost", choices=COST_INDICES, default=None, help="cost index for coo/cir")
     seeds.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
     seeds.add_argument(
@@ -82,6 +97,11 @@ def _parser() -> argparse.ArgumentParser:
     )
 
     # -- coal sweep (robustness study; coal.study.sweep is imported only when it runs) --
+    sub.add_parser(
+        "keys",
+        help="list the parameters that --set accepts, with their meaning",
+        description="List every experiment parameter, its default and its meaning.",
+    )
     sweep = sub.add_parser(
         "sweep",
         help="evaluate Table I and the claims at every point of a parameter space (CSV)",
@@ -102,27 +122,33 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``coal`` command; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _hint_set_syntax(argv)
     args = _parser().parse_args(argv)
+    if args.command == "keys":
+        print(_keys_help())
+        return 0
     if args.command == "seeds":
         return _seeds(args)
     if args.command == "sweep":
         return _sweep(args)
     try:
         config = load_config(args.config, parse_overrides(args.overrides))
-        _check_cost(args.scheme, args.cost)
+        scheme = _scheme(args.scheme, args.cost)
+        network = _network(args.network, config.sampling_time)
         _check_out(args.out)
         if sys.stderr.isatty() and not args.no_progress:
             from tqdm import tqdm
 
-            with tqdm(total=config.steps, desc=args.scheme, unit="step", leave=False) as bar:
+            with tqdm(total=config.steps, desc=scheme.label, unit="step", leave=False) as bar:
 
                 def tick(_k: int) -> None:
                     bar.update()
 
-                result = simulate(config, args.scheme, args.cost, progress=tick)
+                result = simulate(config, scheme, network=network, progress=tick)
         else:
-            result = simulate(config, args.scheme, args.cost)
-    except (ConfigError, SolverError) as exc:
+            result = simulate(config, scheme, network=network)
+    except (ConfigError, SchemeError, NetworkError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2
     try:
@@ -147,10 +173,10 @@ def _seeds(args: argparse.Namespace) -> int:
         config = load_config(args.config, parse_overrides(args.overrides))
         if any(s < 0 for s in args.seeds):
             raise ConfigError(f"--seeds {args.seeds} is not allowed: seeds must be >= 0")
-        _check_cost(args.scheme, args.cost)
+        scheme = _scheme(args.scheme, args.cost)
         _check_out(args.out)
-        summary = seed_summary(config, args.scheme, args.cost, args.seeds)
-    except (ConfigError, SolverError) as exc:
+        summary = seed_summary(config, scheme, args.seeds)
+    except (ConfigError, SchemeError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2
     try:
@@ -159,7 +185,7 @@ def _seeds(args: argparse.Namespace) -> int:
         print(f"coal: error: cannot write --out {args.out!r}: {exc.strerror}", file=sys.stderr)
         return 2
     print(
-        f"{args.scheme.upper()}({args.cost}) over {len(args.seeds)} seeds: mean "
+        f"{scheme.label} over {len(args.seeds)} seeds: mean "
         f"{summary['mean']:.6g}, std {summary['std']:.3g} -> {args.out}"
     )
     return 0
@@ -186,11 +212,44 @@ def _check_out(out: str) -> None:
         raise ConfigError(f"--out {out!r} is not allowed: {str(parent)!r} is not writable")
 
 
-def _check_cost(scheme: str, cost: str | None) -> None:
-    if scheme in ("coo", "cir") and cost is None:
-        raise ConfigError(f"--cost is required for --scheme {scheme}: one of a, b")
-    if scheme in ("cen", "dec") and cost is not None:
-        raise ConfigError(f"--cost {cost} is not allowed with --scheme {scheme}")
+def _scheme(rule: str, cost: str | None) -> Scheme:
+    """Return the scheme of ``--scheme`` and ``--cost`` (the CLI words a missing cost)."""
+    if rule in ("coo", "cir") and cost is None:
+        raise ConfigError(f"--cost is required for --scheme {rule}: one of a, b")
+    if rule in ("cen", "dec") and cost is not None:
+        raise ConfigError(f"--cost {cost} is not allowed with --scheme {rule}")
+    return Scheme.of(rule, cost)
+
+
+def _network(path: str | None, sampling_time: float) -> FlowNetwork | None:
+    """Return the network of ``--network FILE``, or ``None`` for the configured grid."""
+    return None if path is None else load_network(path, sampling_time)
+
+
+def _keys_help() -> str:
+    """Every settable key with its default and meaning, for ``coal keys`` and ``run --help``."""
+    import yaml
+
+    from coal.config import DEFAULTS_PATH
+
+    defaults = yaml.safe_load(DEFAULTS_PATH.read_text())
+    lines = ["settable keys (--set KEY=VALUE; null, none or None for no value):"]
+    for key, prop in load_schema()["properties"].items():
+        lines.append(f"  {key} (default {defaults.get(key)!r}): {prop['description']}")
+    return "\n".join(lines)
+
+
+def _hint_set_syntax(argv: list[str]) -> None:
+    """Refuse ``--set KEY VALUE`` with a hint, instead of argparse's 'unrecognized arguments'."""
+    for i, arg in enumerate(argv[:-1]):
+        nxt = argv[i + 2] if i + 2 < len(argv) else None
+        spaced = "=" not in argv[i + 1] and nxt is not None and not nxt.startswith("-")
+        if arg == "--set" and spaced:
+            print(
+                f"coal: error: --set {argv[i + 1]} {nxt}: write --set {argv[i + 1]}={nxt}",
+                file=sys.stderr,
+            )
+            raise SystemExit(2)
 
 
 if __name__ == "__main__":  # pragma: no cover

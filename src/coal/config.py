@@ -49,7 +49,7 @@ class Config:
     :meth:`replace`, which validate; the constructor validates as well.
     """
 
-    grid_size: int
+    grid_size: int | None
     sampling_time: float
     horizon: int
     state_weight: float
@@ -190,7 +190,7 @@ def _coerce(values: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(values)
     for f in dataclasses.fields(Config):
         v = out[f.name]
-        if f.type == "int" and isinstance(v, float):
+        if f.type in ("int", "int | None") and isinstance(v, float):
             out[f.name] = int(v)
         elif f.type in ("float", "float | None") and isinstance(v, int) and not isinstance(v, bool):
             out[f.name] = float(v)
@@ -225,6 +225,8 @@ def _read_yaml(path: Path) -> dict[str, Any]:
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     """Parse ``KEY=VALUE`` strings; each VALUE is read as YAML (so ``null``, ``4``, ``0.5``).
 
+    ``none`` and ``None`` are read as null too.
+
     Raises
     ------
     ConfigError
@@ -237,7 +239,8 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
         if not sep or not key.strip():
             raise ConfigError(f"override {item!r} must have the form KEY=VALUE")
         try:
-            out[key.strip()] = yaml.safe_load(raw)
+            # 'none' and 'None' are Python's spelling of null; YAML reads them as text.
+            out[key.strip()] = None if raw.strip() in ("none", "None") else yaml.safe_load(raw)
         except yaml.YAMLError as exc:
             raise ConfigError(f"override {item!r}: value {raw!r} is not valid YAML") from exc
     return out

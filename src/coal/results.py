@@ -18,11 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coal.bargaining import BargainingEvent
+from coal.network import FlowNetwork, grid_network
+from coal.scheme import Scheme
 
 __all__ = ["FORMAT_VERSION", "SimulationResult", "atomic_write_bytes", "atomic_write_text"]
 
-#: Bumped whenever the JSON layout changes.
-FORMAT_VERSION = 1
+#: Bumped whenever the JSON layout changes. 2: the result carries its network.
+#: Version 1 files (the paper's grid, no topology) are still read.
+FORMAT_VERSION = 2
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -56,11 +59,13 @@ class SimulationResult:
 
     Attributes
     ----------
-    scheme, cost
-        ``'cen' | 'dec' | 'coo' | 'cir'`` and the cooperation-cost index
-        ``'a' | 'b'`` (``None`` for CEN and DEC).
+    scheme
+        The control scheme (rule and cooperation-cost index).
     config
-        The full resolved configuration.
+        The full resolved configuration. With a custom network its grid keys
+        (``grid_size``, ``input_max``, ``source_max``) are ``None``.
+    network
+        The plant the run controlled: nodes, flows, links, sources, sinks, positions.
     states
         ``x(0) ... x(T)``, shape ``(T + 1, M)``.
     inputs
@@ -92,9 +97,9 @@ class SimulationResult:
 
     """
 
-    scheme: str
-    cost: str | None
+    scheme: Scheme
     config: dict[str, Any]
+    network: FlowNetwork
     states: NDArray[np.float64]
     inputs: NDArray[np.float64]
     flow_labels: list[str]
@@ -111,7 +116,7 @@ class SimulationResult:
     @property
     def label(self) -> str:
         """Table label, e.g. ``'COO(b)'`` or ``'CEN'``."""
-        return self.scheme.upper() + (f"({self.cost})" if self.cost else "")
+        return self.scheme.label
 
     @property
     def table_cost(self) -> float:
@@ -130,13 +135,14 @@ class SimulationResult:
         return {
             "format_version": FORMAT_VERSION,
             "coal_version": self.version,
-            "scheme": self.scheme,
-            "cost": self.cost,
+            "scheme": self.scheme.rule,
+            "cost": self.scheme.cost,
             "label": self.label,
             "accumulated_cost": self.accumulated_cost,
             "accumulated_cost_with_chi": self.accumulated_cost_with_chi,
             "solver": dict(self.solver),
             "config": dict(self.config),
+            "network": self.network.to_dict(),
             "flow_labels": list(self.flow_labels),
             "states": self.states.tolist(),
             "inputs": self.inputs.tolist(),
@@ -150,17 +156,25 @@ class SimulationResult:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SimulationResult:
         """Inverse of :meth:`to_dict`."""
-        if d.get("format_version") != FORMAT_VERSION:
+        version = d.get("format_version")
+        if version == 1:  # the paper's grid, as the config describes it
+            c = d["config"]
+            network = grid_network(
+                int(c["grid_size"]), float(c["sampling_time"]), c["input_max"], c["source_max"]
+            )
+        elif version == FORMAT_VERSION:
+            network = FlowNetwork.from_dict(d["network"])
+        else:
             raise ValueError(
-                f"result format_version {d.get('format_version')!r} is not {FORMAT_VERSION}; "
+                f"result format_version {version!r} is not one of 1, {FORMAT_VERSION}; "
                 "rerun the simulation"
             )
         M = len(d["states"][0])
         T = len(d["stage_cost"])
         return cls(
-            scheme=d["scheme"],
-            cost=d["cost"],
+            scheme=Scheme.of(d["scheme"], d["cost"]),
             config=dict(d["config"]),
+            network=network,
             states=np.asarray(d["states"], dtype=float).reshape(T + 1, M),
             inputs=np.asarray(d["inputs"], dtype=float).reshape(T, len(d["flow_labels"])),
             flow_labels=list(d["flow_labels"]),

@@ -12,6 +12,8 @@ import re
 from dataclasses import dataclass
 from typing import Literal, cast, get_args
 
+from coal.config import ConfigError
+
 __all__ = ["COST_INDICES", "RULES", "SCHEMES", "CostIndex", "Rule", "Scheme", "SchemeError"]
 
 #: How the players are organised: centralized, decentralized, or bargaining by
@@ -25,7 +27,7 @@ COST_INDICES: tuple[CostIndex, ...] = get_args(CostIndex)
 _COALITIONAL: tuple[Rule, ...] = ("coo", "cir")
 
 
-class SchemeError(ValueError):
+class SchemeError(ConfigError):
     """A scheme that does not exist; the message names the value and what is allowed."""
 
 
@@ -104,7 +106,7 @@ class Scheme:
         """Build a scheme from a rule and a cost index, as the CLI's two options give them."""
         if rule not in RULES:
             raise SchemeError(f"scheme {rule!r} is not allowed: must be one of {_allowed()}")
-        return cls(cast(Rule, rule), cast(CostIndex | None, cost))
+        return cls(rule, cast(CostIndex | None, cost))
 
 
 #: Table I's six runs, in the paper's order.

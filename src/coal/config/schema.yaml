@@ -11,8 +11,8 @@ required: [grid_size, sampling_time, horizon, state_weight, input_weight, setpoi
            coalition_lifetime, pairing, seed, standing_chi, table_cost, polish]
 properties:
   grid_size:
-    description: "G: the network is a G x G grid of storage nodes (the paper: 4)."
-    type: integer
+    description: "G: the network is a G x G grid of storage nodes (the paper: 4); null when the network comes from a network file (`coal run --network`)."
+    type: [integer, "null"]
     minimum: 2
   sampling_time:
     description: "Ts in eq. (15), time units per step."

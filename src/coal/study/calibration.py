@@ -37,8 +37,10 @@ import numpy as np
 
 from coal.config import Config
 from coal.results import SimulationResult
+from coal.scheme import Scheme
 from coal.simulate import ControllerBank, network_from_config, simulate
 from coal.study.claims import evaluate_claims
+from coal.study.tables import REFERENCES_PATH, load_references
 
 __all__ = [
     "COO_KEYS",
@@ -63,12 +65,9 @@ __all__ = [
     "staged_search",
 ]
 
-#: Table I, Fele, Maestre & Camacho, ACC 2015, printed to 3 significant figures.
+#: Table I, Fele, Maestre & Camacho, ACC 2015, as references.yaml records it.
 PAPER_TABLE1: Mapping[str, float] = {
-    "CEN": 1.40e4,
-    "DEC": 4.68e4,
-    "COO(a)": 1.51e4,
-    "COO(b)": 1.46e4,
+    label: ref.value for label, ref in load_references(REFERENCES_PATH).items()
 }
 ENTRIES: tuple[str, ...] = tuple(PAPER_TABLE1)
 #: Keys that change CEN and DEC (the plant and every player's QP).
@@ -96,12 +95,6 @@ SCREENED_CLAIMS: tuple[int, ...] = (1, 2, 3, 5, 6, 7)
 #: fraction of the +-0.36% rounding of Table I's 3 significant digits.
 MIN_GAIN = 1e-3
 Kind = Literal["max", "rms"]
-_SCHEME_OF: Mapping[str, tuple[str, str | None]] = {
-    "CEN": ("cen", None),
-    "DEC": ("dec", None),
-    "COO(a)": ("coo", "a"),
-    "COO(b)": ("coo", "b"),
-}
 
 
 def relative_errors(
@@ -268,15 +261,15 @@ def evaluate_point(
     extras: dict[str, float] = {}
     figure_runs: dict[str, SimulationResult] = {}
     for entry in entries:
-        scheme, cost = _SCHEME_OF[entry]
-        if scheme in ("cen", "dec"):
+        scheme = Scheme.parse(entry)
+        if not scheme.coalitional:
             r = simulate(config, scheme, bank=bank)
             values = [r.table_cost]
             figure_runs[entry] = r
         else:
             values, links, stage, with_chi = [], [], [], []
             for s in run_seeds:
-                r = simulate(config.replace(seed=s), scheme, cost, bank=bank)
+                r = simulate(config.replace(seed=s), scheme, bank=bank)
                 figure_runs.setdefault(entry, r)
                 values.append(r.table_cost)
                 links.append(float(r.n_enabled_links.mean()))

@@ -7,14 +7,20 @@ from typing import Any
 
 import numpy as np
 
+from coal.bank import ControllerBank
 from coal.config import Config
-from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.scheme import Scheme
+from coal.simulate import network_from_config, simulate
 
 __all__ = ["seed_summary"]
 
 
 def seed_summary(
-    config: Config, scheme: str, cost: str | None, seeds: Iterable[int]
+    config: Config,
+    scheme: Scheme | str,
+    seeds: Iterable[int],
+    *,
+    bank: ControllerBank | None = None,
 ) -> dict[str, Any]:
     """Run ``scheme`` once per pairing seed and summarise the accumulated costs.
 
@@ -28,17 +34,19 @@ def seed_summary(
         reports (``config.table_cost``), and the resolved ``config``.
 
     """
+    scheme = Scheme.parse(scheme)
     seeds = [int(s) for s in seeds]
-    bank = ControllerBank(network_from_config(config), config)
+    if bank is None:
+        bank = ControllerBank(network_from_config(config), config)
     stage, with_chi = [], []
     for s in seeds:
-        r = simulate(config.replace(seed=s), scheme, cost, bank=bank)
+        r = simulate(config.replace(seed=s), scheme, bank=bank)
         stage.append(r.accumulated_cost)
         with_chi.append(r.accumulated_cost_with_chi)
     table = np.asarray(with_chi if config.table_cost == "stage_plus_chi" else stage)
     return {
-        "scheme": scheme,
-        "cost": cost,
+        "scheme": scheme.rule,
+        "cost": scheme.cost,
         "seeds": seeds,
         "accumulated_cost": stage,
         "accumulated_cost_with_chi": with_chi,

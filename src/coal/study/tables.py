@@ -27,11 +27,13 @@ from typing import Any
 import yaml
 
 from coal.results import SimulationResult, atomic_write_text
+from coal.scheme import SCHEMES, Scheme
 
 __all__ = [
     "MAX_TOLERANCE",
     "README_END",
     "README_START",
+    "REFERENCES_PATH",
     "RUNS",
     "Reference",
     "Row",
@@ -44,7 +46,10 @@ __all__ = [
 ]
 
 #: The simulations of Table I, in the paper's column order (CIR after COO).
-RUNS: tuple[str, ...] = ("cen", "dec", "coo_a", "coo_b", "cir_a", "cir_b")
+RUNS: tuple[str, ...] = tuple(s.run_id for s in SCHEMES)
+
+#: The paper's published numbers: the one place they are written (the repository's root).
+REFERENCES_PATH = Path(__file__).resolve().parents[3] / "references.yaml"
 
 #: No reference may be compared more loosely than this relative tolerance.
 MAX_TOLERANCE = 0.02
@@ -56,8 +61,7 @@ README_END = "<!-- table1:end -->"
 
 def run_label(run: str) -> str:
     """Table label of a run id: ``'coo_b'`` -> ``'COO(b)'``, ``'cen'`` -> ``'CEN'``."""
-    scheme, _, cost = run.partition("_")
-    return scheme.upper() + (f"({cost})" if cost else "")
+    return Scheme.parse(run).label
 
 
 @dataclass(frozen=True)
