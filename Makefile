@@ -35,13 +35,24 @@ LAB_LOCK_CMD = uv pip compile pyproject.toml --extra lab --constraint environmen
 # Extra `jupyter lab` options, e.g. LAB_ARGS="--no-browser --port=8899".
 LAB_ARGS ?=
 
-.PHONY: reproduce test bench lint lock setup lab lock-lab report
+.PHONY: reproduce test bench lint lock setup lab lock-lab report test-slurm
 
 reproduce: $(READY)
 	$(BIN)/snakemake -j$(JOBS)
 
 test: $(READY)
 	$(BIN)/python -m pytest
+
+# The workflow on a real SLURM cluster with --profile profiles/slurm (tests/slurm/).
+# Uses the controller `scontrol ping` finds; otherwise (as root) installs Debian's
+# slurm-wlm and munge and runs a single-node SLURM on localhost for the duration,
+# stopping only the daemons it started. Measurements: $(SLURM_REPORT).
+SLURM_REPORT ?= .snakemake/slurm-test-report.json
+test-slurm: $(READY)
+	mkdir -p $(dir $(SLURM_REPORT))
+	COAL_SLURM_TESTS=1 COAL_SLURM_REPORT=$(abspath $(SLURM_REPORT)) \
+		tests/slurm/cluster.sh run $(BIN)/python -m pytest tests/slurm
+	cat $(SLURM_REPORT)
 
 bench: $(READY)
 	$(BIN)/python benchmarks/run.py

@@ -1,0 +1,429 @@
+"""The workflow on a real SLURM cluster, through Snakemake's executor plugin (issue 11).
+
+Run by ``make test-slurm``: ``tests/slurm/cluster.sh`` first makes sure that a
+controller answers (it starts a single-node SLURM on localhost when none does).
+Plain ``make test`` does not collect this file (see ``conftest.py``).
+
+Every run happens in a temporary copy of the repository, with ``PYTHONPATH`` on
+the copy's ``src``, as in ``tests/test_workflow.py``. A run with
+``--profile profiles/slurm`` must give the same bytes as ``snakemake -j2`` in a
+copy laid out the same way, for every output: JSON, CSV, Markdown, figures,
+executed and rendered notebooks and the README the workflow rewrites. Only logs
+and benchmark timings are exempt.
+
+The faults are real SLURM faults: ``scancel`` of a running job, SIGKILL of
+Snakemake itself with its jobs still on the cluster, and a job that overruns
+its ``runtime``.
+
+Measurements (SLURM job count, per-job run times, wall times) go to the JSON
+file named by ``COAL_SLURM_REPORT`` (``make test-slurm`` prints it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import TypeVar
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+PY = sys.executable
+JUPYTER = Path(sys.prefix) / "share" / "jupyter"
+TIMEOUT = 900
+
+#: How the tests reach the local cluster, on top of the profile. The cluster
+#: has no accounting database, so `sacct` has nothing to say: job states come
+#: from `squeue` (cluster.sh sets MinJobAge to an hour, so finished jobs stay
+#: listed). The first status check comes after 2 s instead of the plugin's
+#: 40 s, which would otherwise dominate jobs that run for half a minute.
+SLURM = [
+    "--profile",
+    "profiles/slurm",
+    "--slurm-status-command",
+    "squeue",
+    "--slurm-init-seconds-before-status-checks",
+    "2",
+    "--seconds-between-status-checks",
+    "2",
+]
+
+_ROBUSTNESS = "robustness.smk" in (REPO / "Snakefile").read_text()
+#: name -> snakemake targets and config. The sweep (issue 10) joins once the
+#: Snakefile includes its rules.
+PIPELINES = {
+    "table1": [],
+    "robustness_smoke": ["robustness", "--config", "sweep=smoke"],
+}
+PIPELINE_PARAMS = [
+    pytest.param("table1"),
+    pytest.param(
+        "robustness_smoke",
+        marks=pytest.mark.skipif(
+            not _ROBUSTNESS, reason="the Snakefile does not include robustness.smk yet"
+        ),
+    ),
+]
+
+IGNORE = shutil.ignore_patterns(
+    ".git",
+    ".venv",
+    ".venv-lab",
+    ".snakemake",
+    "results",
+    "figures",
+    "__pycache__",
+    ".*_cache",
+    ".hypothesis",
+    "*.egg-info",
+)
+
+REPORT: dict[str, object] = {}
+_REFERENCE: dict[str, dict[str, str]] = {}
+
+T = TypeVar("T")
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _copy_repo(dst: Path) -> Path:
+    shutil.copytree(REPO, dst, ignore=IGNORE)
+    return dst
+
+
+def _env(root: Path) -> dict[str, str]:
+    env = {
+        k: v for k, v in os.environ.items() if not k.startswith(("SNAKEMAKE", "SLURM_", "SBATCH_"))
+    }
+    env["PYTHONPATH"] = str(root / "src")
+    env["JUPYTER_PATH"] = str(JUPYTER)
+    return env
+
+
+def _snakemake(
+    root: Path, *args: str, check: bool = False
+) -> tuple[subprocess.CompletedProcess[str], float]:
+    """Run snakemake in ``root``: the process (stderr folded into stdout) and its wall time."""
+    start = time.monotonic()
+    proc = subprocess.run(
+        [PY, "-m", "snakemake", *args],
+        cwd=root,
+        env=_env(root),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    wall = time.monotonic() - start
+    if check and proc.returncode != 0:
+        pytest.fail(f"snakemake {' '.join(args)} failed in {root}:\n{proc.stdout[-6000:]}")
+    return proc, wall
+
+
+def _popen(root: Path, log: Path, *args: str) -> subprocess.Popen[bytes]:
+    with log.open("wb") as out:
+        return subprocess.Popen(
+            [PY, "-m", "snakemake", *args],
+            cwd=root,
+            env=_env(root),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
+
+
+def _wait_for(
+    what: str,
+    probe: Callable[[], T | None],
+    proc: subprocess.Popen[bytes] | None = None,
+    seconds: float = 600,
+) -> T:
+    deadline = time.monotonic() + seconds
+    while True:
+        value = probe()
+        if value:
+            return value
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"snakemake ended (exit {proc.returncode}) before {what}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {seconds:.0f} s waiting for {what}")
+        time.sleep(0.5)
+
+
+def _outputs(root: Path) -> list[Path]:
+    """Every file the workflow writes, except logs and benchmark timings."""
+    files = [p for d in ("results", "figures") for p in (root / d).rglob("*") if p.is_file()]
+    files.append(root / "README.md")  # rule `readme` injects Table I into it
+    return sorted(p for p in files if not {"logs", "benchmarks"} & set(p.relative_to(root).parts))
+
+
+def _digests(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in _outputs(root)
+    }
+
+
+def _differences(expected: dict[str, str], got: dict[str, str]) -> list[str]:
+    return sorted(
+        [f"missing: {k}" for k in expected.keys() - got.keys()]
+        + [f"extra: {k}" for k in got.keys() - expected.keys()]
+        + [f"differs: {k}" for k in expected.keys() & got.keys() if expected[k] != got[k]]
+    )
+
+
+def _planned_jobs(out: str) -> dict[str, int]:
+    """Rule -> job count from the 'Job stats' table Snakemake prints."""
+    if "Nothing to be done" in out:
+        return {}
+    m = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\ntotal", out, re.S)
+    assert m, f"no job stats in:\n{out[-3000:]}"
+    return {rule: int(n) for rule, n in (line.split() for line in m.group(1).splitlines())}
+
+
+def _listed_outputs(out: str) -> set[str]:
+    """Output files of the jobs a Snakemake log lists (``output: a, b``)."""
+    return {
+        f.strip() for line in re.findall(r"^\s*output: (.+)$", out, re.M) for f in line.split(",")
+    }
+
+
+def _run_id(log: Path) -> str | None:
+    m = re.search(r"SLURM run ID: (\S+)", log.read_text(errors="replace"))
+    return m.group(1) if m else None
+
+
+def _submitted(out: str) -> dict[str, str]:
+    """SLURM job id -> its log file, for every job this Snakemake run submitted."""
+    return dict(
+        re.findall(r"has been submitted with SLURM jobid (\d+) \(log: (.+?)\)\.$", out, re.M)
+    )
+
+
+def _states(run_id: str) -> dict[str, str]:
+    """SLURM job id -> state, for the jobs of one Snakemake run (its run ID is the job name)."""
+    out = subprocess.run(
+        ["squeue", "--states=all", "--noheader", "--format=%i|%T", "--name", run_id],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    return dict(line.split("|") for line in out.split())
+
+
+def _job(jobid: str) -> dict[str, str]:
+    """``scontrol show job`` as a dict (finished jobs stay listed for MinJobAge)."""
+    out = subprocess.run(
+        ["scontrol", "show", "job", "-o", jobid], capture_output=True, text=True, check=True
+    ).stdout
+    return dict(f.split("=", 1) for f in out.split() if "=" in f)
+
+
+def _seconds(hms: str) -> int:
+    days, _, rest = hms.rpartition("-")
+    h, m, s = (int(x) for x in rest.split(":"))
+    return int(days or 0) * 86400 + h * 3600 + m * 60 + s
+
+
+def _record(key: str, value: object) -> None:
+    REPORT[key] = value
+    path = os.environ.get("COAL_SLURM_REPORT")
+    if path:
+        Path(path).write_text(json.dumps(REPORT, indent=2, sort_keys=True) + "\n")
+
+
+def _reference(pipeline: str, base: Path) -> dict[str, str]:
+    """Digests of a local ``snakemake -j2`` run of ``pipeline`` (computed once per session)."""
+    if pipeline not in _REFERENCE:
+        root = _copy_repo(base / "local" / "repo")
+        proc, wall = _snakemake(root, "-j2", *PIPELINES[pipeline], check=True)
+        _REFERENCE[pipeline] = _digests(root)
+        _record(
+            f"{pipeline}.local_j2", {"wall_s": round(wall, 1), "jobs": _planned_jobs(proc.stdout)}
+        )
+    return _REFERENCE[pipeline]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], dict[str, str]]:
+    base = tmp_path_factory.mktemp("reference")
+    return lambda pipeline: _reference(pipeline, base)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def cluster() -> Iterator[None]:
+    ping = subprocess.run(["scontrol", "ping"], capture_output=True, text=True)
+    if " is UP" not in ping.stdout:
+        pytest.fail(f"no SLURM controller answers (run tests/slurm/cluster.sh up):\n{ping.stdout}")
+    info = subprocess.run(
+        ["sinfo", "-h", "-N", "-o", "%N %c %m %T"], capture_output=True, text=True
+    ).stdout.split()
+    _record("cluster", {"node": info[0], "cpus": int(info[1]), "mem_mb": int(info[2])})
+    yield
+
+
+# ---------------------------------------------------------------- the pipelines
+
+
+@pytest.mark.parametrize("pipeline", PIPELINE_PARAMS)
+def test_slurm_run_is_byte_identical_to_a_local_run(
+    pipeline: str, reference: Callable[[str], dict[str, str]], tmp_path: Path
+) -> None:
+    expected = reference(pipeline)
+    root = _copy_repo(tmp_path / "slurm" / "repo")
+    proc, wall = _snakemake(root, *PIPELINES[pipeline], *SLURM, check=True)
+    submitted = _submitted(proc.stdout)
+    jobs = _planned_jobs(proc.stdout)
+    n_jobs = sum(n for rule, n in jobs.items() if rule != "all")
+    assert submitted, f"nothing was submitted to SLURM:\n{proc.stdout[-3000:]}"
+    info = {jobid: _job(jobid) for jobid in submitted}
+    assert {i["JobState"] for i in info.values()} == {"COMPLETED"}, info
+    # Grouping: far fewer SLURM jobs than Snakemake jobs.
+    assert 3 * len(submitted) <= n_jobs, (len(submitted), jobs)
+    runtimes = sorted(_seconds(i["RunTime"]) for i in info.values())
+    _record(
+        f"{pipeline}.slurm",
+        {
+            "wall_s": round(wall, 1),
+            "snakemake_jobs": n_jobs,
+            "slurm_jobs": len(submitted),
+            "slurm_job_runtime_s": runtimes,
+            "median_slurm_job_runtime_s": statistics.median(runtimes),
+        },
+    )
+    differences = _differences(expected, _digests(root))
+    _record(f"{pipeline}.differences", differences)
+    assert not differences, differences
+
+
+# ---------------------------------------------------------------- faults
+
+
+def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
+    reference: Callable[[str], dict[str, str]], tmp_path: Path
+) -> None:
+    expected = reference("table1")
+    root = _copy_repo(tmp_path / "scancel" / "repo")
+    log = tmp_path / "scancel.log"
+    # No automatic retry, so that the cancelled job surfaces as a failure
+    # (the profile's `retries: 1` would resubmit it within the same run).
+    proc = _popen(root, log, *SLURM, "--retries", "0")
+    run_id = _wait_for("the SLURM run ID", lambda: _run_id(log), proc)
+    victim = _wait_for(
+        "a running SLURM job",
+        lambda: next((j for j, s in _states(run_id).items() if s == "RUNNING"), None),
+        proc,
+    )
+    time.sleep(5)  # well into its first member job
+    subprocess.run(["scancel", victim], check=True)
+    proc.wait(timeout=TIMEOUT)
+    out = log.read_text()
+    assert proc.returncode != 0, "a run with a cancelled job claims success"
+    assert _states(run_id)[victim] == "CANCELLED"
+    assert f"SLURM-job '{victim}' failed, SLURM status is: 'CANCELLED'" in out, out[-4000:]
+    rerun, _ = _snakemake(root, *SLURM, check=True)
+    assert _submitted(rerun.stdout), "the rerun submitted nothing"
+    differences = _differences(expected, _digests(root))
+    assert not differences, differences
+    dry, _ = _snakemake(root, "-n", *SLURM)
+    assert _planned_jobs(dry.stdout) == {}
+    _record(
+        "fault.scancel",
+        {
+            "cancelled_slurm_job": victim,
+            "first_run_slurm_jobs": len(_submitted(out)),
+            "rerun_slurm_jobs": len(_submitted(rerun.stdout)),
+            "rerun_jobs": _planned_jobs(rerun.stdout),
+        },
+    )
+
+
+def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
+    reference: Callable[[str], dict[str, str]], tmp_path: Path
+) -> None:
+    expected = reference("table1")
+    root = _copy_repo(tmp_path / "sigkill" / "repo")
+    log = tmp_path / "sigkill.log"
+    # Successful jobs keep their SLURM logs here: they say which jobs finished.
+    proc = _popen(root, log, *SLURM, "--slurm-keep-successful-logs")
+    run_id = _wait_for("the SLURM run ID", lambda: _run_id(log), proc)
+
+    def one_done_one_running() -> dict[str, str] | None:
+        states = _states(run_id)
+        values = set(states.values())
+        return states if "COMPLETED" in values and "RUNNING" in values else None
+
+    states = _wait_for("one finished and one running SLURM job", one_done_one_running, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    logs = _submitted(log.read_text())
+    done = [j for j, s in states.items() if s == "COMPLETED"]
+    finished = set().union(*(_listed_outputs(Path(logs[j]).read_text()) for j in done))
+    assert finished, "the finished SLURM jobs list no outputs"
+    # Its jobs outlive Snakemake; the documented recovery cancels them by run ID.
+    orphans = [j for j, s in _states(run_id).items() if s in {"RUNNING", "PENDING"}]
+    subprocess.run(["scancel", "--name", run_id], check=True)
+    _wait_for(
+        "the orphaned jobs to end",
+        lambda: not {"RUNNING", "PENDING", "COMPLETING"} & set(_states(run_id).values()),
+        seconds=120,
+    )
+    locked, _ = _snakemake(root, *SLURM)
+    assert locked.returncode != 0 and "locked" in locked.stdout.lower(), locked.stdout[-2000:]
+    _snakemake(root, "--unlock", check=True)
+    rerun, _ = _snakemake(root, *SLURM, check=True)
+    rebuilt = _listed_outputs(rerun.stdout)
+    assert rebuilt, "the rerun rebuilt nothing"
+    assert not rebuilt & finished, sorted(rebuilt & finished)
+    differences = _differences(expected, _digests(root))
+    assert not differences, differences
+    total = sum(n for rule, n in _planned_jobs(log.read_text()).items() if rule != "all")
+    rerun_jobs = sum(n for rule, n in _planned_jobs(rerun.stdout).items() if rule != "all")
+    _record(
+        "fault.sigkill",
+        {
+            "snakemake_jobs": total,
+            "slurm_jobs_completed_at_kill": len(done),
+            "slurm_jobs_cancelled_after_kill": len(orphans),
+            "jobs_finished_before_kill": len(finished),
+            "jobs_not_resubmitted": total - rerun_jobs,
+            "jobs_rerun": rerun_jobs,
+            "rerun_slurm_jobs": len(_submitted(rerun.stdout)),
+        },
+    )
+
+
+SLEEPER = """\
+rule overrun:
+    output: "slept.txt"
+    resources: runtime=1
+    shell: "sleep 600 && touch {output}"
+"""
+
+
+def test_job_exceeding_its_runtime_is_reported_as_a_timeout(tmp_path: Path) -> None:
+    """A test-only Snakefile: one job asks for 1 minute and sleeps for 10."""
+    root = tmp_path / "overrun"
+    root.mkdir()
+    (root / "Snakefile").write_text(SLEEPER)
+    shutil.copytree(REPO / "profiles" / "slurm", root / "profiles" / "slurm")
+    start = time.monotonic()
+    proc, _ = _snakemake(root, *SLURM, "--retries", "0")
+    wall = time.monotonic() - start
+    (jobid,) = _submitted(proc.stdout)
+    assert proc.returncode != 0, "a job killed for its time limit counts as a success"
+    assert _job(jobid)["JobState"] == "TIMEOUT"
+    assert f"SLURM-job '{jobid}' failed, SLURM status is: 'TIMEOUT'" in proc.stdout
+    assert not (root / "slept.txt").exists()
+    assert wall < 300, f"the overrun was noticed only after {wall:.0f} s"
+    _record("fault.timeout", {"slurm_job": jobid, "wall_s": round(wall, 1)})
