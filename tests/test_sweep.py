@@ -1,0 +1,329 @@
+"""The robustness sweep's batch runner (coal.study.sweep, `coal sweep`, the sweep rules).
+
+The default point's row must equal the main pipeline's Table I and claims; a
+point whose QP fails is kept as a row; runs are shared inside a batch without
+changing any number; and the workflow's merged ``points.csv`` is byte-identical
+whatever the chunk size, ``-j`` or a SIGKILL halfway.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import coal.study.sweep as sweep
+from coal.cli import main as coal_main
+from coal.config import load_config
+from coal.mpc import SolverError
+from coal.study.space import SpaceError, load_space
+from coal.study.sweep import (
+    COLUMNS,
+    Batch,
+    format_value,
+    merge_chunks,
+    parse_selection,
+    read_rows,
+    run_points,
+    run_sweep,
+    write_rows,
+)
+from coal.study.tables import load_references
+
+REPO = Path(__file__).resolve().parents[1]
+REFS = REPO / "references.yaml"
+#: Short runs for the unit tests (plumbing, not the paper's numbers).
+SHORT = {"steps": 12, "horizon": 6}
+
+
+def _space(tmp_path: Path, parameters: dict, **top: object) -> Path:
+    body = {"method": "grid", "samples": 1, "mode": "free", "references": str(REFS), **top}
+    body["parameters"] = parameters
+    p = tmp_path / "space.yaml"
+    p.write_text(yaml.safe_dump(body, sort_keys=False))
+    return p
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ---------------------------------------------------------------- formatting, selection
+
+
+def test_cells_are_written_at_twelve_significant_digits() -> None:
+    assert format_value(14004.991211194936) == "14004.9912112"
+    assert format_value(1 / 3) == "0.333333333333"
+    assert format_value(1.0) == "1"
+    assert format_value(None) == ""
+    assert format_value(True) == "true"
+    assert format_value(math.nan) == "nan"
+    assert format_value(7) == "7" and format_value("random") == "random"
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 120])
+@pytest.mark.parametrize("k", [1, 3, 10])
+def test_chunks_partition_the_points_in_order(n: int, k: int) -> None:
+    got = [i for c in range(k) for i in parse_selection(n, chunk=f"{c}/{k}")]
+    assert got == list(range(n))
+    sizes = [len(parse_selection(n, chunk=f"{c}/{k}")) for c in range(k)]
+    assert max(sizes) - min(sizes) <= 1
+
+
+def test_point_ranges_are_half_open_and_clipped() -> None:
+    assert list(parse_selection(10, points="2:5")) == [2, 3, 4]
+    assert list(parse_selection(10, points="8:50")) == [8, 9]
+    assert list(parse_selection(10, points=":3")) == [0, 1, 2]
+
+
+@pytest.mark.parametrize(
+    ("points", "chunk", "words"),
+    [
+        ("5:2", None, "--points"),
+        ("x:3", None, "--points"),
+        ("3", None, "--points"),
+        (None, "3/3", "--chunk"),
+        (None, "0/0", "--chunk"),
+        (None, "a/b", "--chunk"),
+        ("0:1", "0/1", "together"),
+    ],
+)
+def test_bad_selections_are_refused(points: str | None, chunk: str | None, words: str) -> None:
+    with pytest.raises(SpaceError, match=words):
+        parse_selection(10, points, chunk)
+
+
+# ---------------------------------------------------------------- the default point
+
+
+def test_the_default_points_row_is_the_pipelines_table1_and_claims(tmp_path: Path) -> None:
+    table = json.loads((REPO / "results/table1.json").read_text())
+    claims = json.loads((REPO / "results/claims.json").read_text())
+    out = tmp_path / "one.csv"
+    assert coal_main(["sweep", "--space", str(_space(tmp_path, {})), "--out", str(out)]) == 0
+    (row,) = _rows(out)
+    assert row["status"] == "ok" and row["point"] == "0"
+    default = load_config().to_dict()
+    for key, value in default.items():
+        assert row[key] == format_value(value), key
+    by_run = {r["run"]: r for r in table["rows"]}
+    for col in ("cen", "dec", "coo_a", "coo_b"):
+        assert row[col] == format_value(by_run[col]["reproduced"]), col
+        assert math.isclose(float(row[f"err_{col}"]), by_run[col]["rel_diff"], abs_tol=1e-11)
+    for col in ("coo_a", "coo_b"):
+        assert row[f"{col}_std"] == format_value(by_run[col]["std"])
+    assert float(row["max_abs_err"]) == max(abs(float(row[f"err_{c}"])) for c in sweep.ENTRIES)
+    if "margins" in claims:  # the claims' own margins (coal.study.claims.claim_margins)
+        for i, m in claims["margins"].items():
+            assert row[f"claim_{i}"] == format_value(float(m)), i
+    for c in claims["claims"]:
+        assert (float(row[f"claim_{c['id']}"]) > 0) == c["passed"], c["id"]
+
+
+def test_errors_are_against_references_yaml(tmp_path: Path) -> None:
+    refs = load_references(REFS)
+    (row,) = run_sweep(load_space(_space(tmp_path, SHORT)))
+    for col, label in (("cen", "CEN"), ("dec", "DEC"), ("coo_a", "COO(a)"), ("coo_b", "COO(b)")):
+        value = float(format_value(row[col]))
+        assert row[f"err_{col}"] == (value - refs[label].value) / refs[label].value
+
+
+# ---------------------------------------------------------------- sharing inside a batch
+
+
+def test_runs_that_read_the_same_inputs_are_simulated_once(tmp_path: Path) -> None:
+    base = load_config(overrides=SHORT)
+    configs = {
+        0: base,
+        1: base.replace(table_cost="stage_plus_chi"),  # no run reads table_cost
+        2: base.replace(coalition_lifetime=3),  # CEN and DEC do not read the lifetime
+        3: base.replace(seed=5),  # sequential pairing does not read the seed
+    }
+    batch = Batch(REFS, range(3))
+    rows = run_points(configs, batch)
+    assert batch.n_simulations == 6 + 4  # CEN, DEC, COO(a|b), CIR(a|b); then COO and CIR again
+    assert batch.n_banks == 1
+    # sharing changes no number: each point alone, in its own batch
+    for i, c in configs.items():
+        (alone,) = run_points({i: c}, Batch(REFS, range(3)))
+        for col in COLUMNS[:-1]:
+            assert format_value(rows[i][col]) == format_value(alone[col]), (i, col)
+    assert rows[1]["coo_a"] > rows[0]["coo_a"]  # with chi paid
+    assert rows[0]["cen"] == rows[1]["cen"] == rows[2]["cen"]
+
+
+def test_random_pairing_is_the_seed_mean_with_its_spread(tmp_path: Path) -> None:
+    import numpy as np
+
+    from coal.simulate import simulate
+
+    config = load_config(overrides={**SHORT, "pairing": "random"})
+    (row,) = run_points({0: config}, Batch(REFS, (0, 1, 2)))
+    for col, cost in (("coo_a", "a"), ("coo_b", "b")):
+        each = [simulate(config.replace(seed=s), "coo", cost).accumulated_cost for s in (0, 1, 2)]
+        assert math.isclose(row[col], float(np.mean(each)), rel_tol=1e-12)
+        assert math.isclose(row[f"{col}_std"], float(np.std(each, ddof=1)), rel_tol=1e-9)
+    assert row["coo_a_std"] > 0  # the seeds do pair differently
+
+
+def test_a_failing_point_keeps_its_row(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    real = sweep.simulate
+
+    def flaky(config, scheme, cost=None, **kw):  # type: ignore[no-untyped-def]
+        if config.coalition_lifetime == 3 and scheme == "coo":
+            raise SolverError((0, 1), "MaxIterations", step=4, scheme="COO(a)")
+        return real(config, scheme, cost, **kw)
+
+    monkeypatch.setattr(sweep, "simulate", flaky)
+    space = load_space(_space(tmp_path, {**SHORT, "coalition_lifetime": [2, 3, 4]}))
+    rows = run_sweep(space)
+    assert [r["point"] for r in rows] == [0, 1, 2]
+    assert [r["status"] for r in rows][::2] == ["ok", "ok"]
+    assert rows[1]["status"].startswith("SolverError: ") and "MaxIterations" in rows[1]["status"]
+    assert math.isfinite(rows[1]["cen"]) and math.isnan(rows[1]["coo_a"])
+    assert all(math.isnan(rows[1][f"claim_{i}"]) for i in range(1, 8))
+    out = tmp_path / "rows.csv"
+    write_rows(rows, out)
+    assert [r["status"][:11] for r in read_rows(out)] == ["ok", "SolverError", "ok"]
+
+
+# ---------------------------------------------------------------- files
+
+
+def test_timings_are_kept_apart_from_the_results(tmp_path: Path) -> None:
+    space = _space(tmp_path, {**SHORT, "coalition_lifetime": [2, 4]})
+    out, timings = tmp_path / "p.csv", tmp_path / "t.csv"
+    args = ["sweep", "--space", str(space), "--out", str(out), "--no-progress"]
+    assert coal_main([*args, "--timings", str(timings)]) == 0
+    first = out.read_bytes()
+    assert [r["runtime_s"] for r in read_rows(out)] == ["", ""]
+    assert [float(r["runtime_s"]) > 0 for r in _rows(timings)] == [True, True]
+    assert coal_main([*args, "--timings", str(timings)]) == 0
+    assert out.read_bytes() == first  # byte-identical reruns
+    assert coal_main(args) == 0
+    assert all(float(r["runtime_s"]) > 0 for r in read_rows(out))
+    assert list(read_rows(out)[0]) == list(COLUMNS)
+
+
+def test_merge_is_independent_of_the_chunking(tmp_path: Path) -> None:
+    space = _space(
+        tmp_path, {**SHORT, "coalition_lifetime": [2, 3, 4], "pairing": ["sequential", "imbalance"]}
+    )
+    rows = run_sweep(load_space(space))
+    merged = []
+    for size in (1, 4, 6):
+        parts = []
+        for a in range(0, len(rows), size):
+            p = tmp_path / f"c{size}_{a}.csv"
+            write_rows(rows[a : a + size], p, tmp_path / f"c{size}_{a}.t.csv")
+            parts.append(p)
+        out = tmp_path / f"m{size}.csv"
+        merge_chunks(parts[::-1], out, len(rows))
+        merged.append(out.read_bytes())
+    assert merged[0] == merged[1] == merged[2]
+    with pytest.raises(ValueError, match="missing"):
+        merge_chunks(parts[1:], tmp_path / "bad.csv", len(rows))
+    assert not (tmp_path / "bad.csv").exists()
+
+
+def test_sweep_cli_and_module_accept_the_same_options() -> None:
+    import argparse
+
+    import coal.cli
+
+    mod = argparse.ArgumentParser()
+    sweep.add_run_arguments(mod)
+    cli = coal.cli._parser()._subparsers._group_actions[0].choices["sweep"]  # type: ignore[union-attr]
+    assert {a.dest for a in mod._actions} == {a.dest for a in cli._actions}
+
+
+# ---------------------------------------------------------------- the workflow (slow)
+
+
+@pytest.fixture(scope="module")
+def smoke_repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from test_workflow import _copy_repo
+
+    return _copy_repo(tmp_path_factory.mktemp("sweep") / "repo")
+
+
+def _smoke(root: Path, *args: str) -> None:
+    from test_workflow import _snakemake
+
+    _snakemake(root, *args, "results/robustness/smoke/points.csv", check=True)
+
+
+POINTS = "results/robustness/smoke/points.csv"
+CHUNKS = "results/robustness/smoke/chunks"
+
+
+@pytest.mark.slow
+def test_smoke_preset_through_the_workflow(smoke_repo: Path) -> None:
+    _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=3")
+    rows = read_rows(smoke_repo / POINTS)
+    assert len(rows) == load_space(REPO / "config/sweep/smoke.yaml").n_points()
+    assert [r["point"] for r in rows] == [str(i) for i in range(len(rows))]
+    assert {r["status"] for r in rows} == {"ok"}
+    assert {r["runtime_s"] for r in rows} == {""}
+    assert len(_rows(smoke_repo / "results/robustness/smoke/timings.csv")) == len(rows)
+    assert sorted(p.name for p in (smoke_repo / CHUNKS).glob("*[0-9].csv")) == [
+        "0-3.csv", "3-6.csv", "6-8.csv"
+    ]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_points_csv_is_byte_identical_for_chunk_sizes_and_jobs(smoke_repo: Path) -> None:
+    _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=3")
+    reference = (smoke_repo / POINTS).read_bytes()
+    (smoke_repo / POINTS).unlink()
+    _smoke(smoke_repo, "-j1", "--config", "sweep_chunk_size=5")
+    assert (smoke_repo / POINTS).read_bytes() == reference
+    assert (smoke_repo / CHUNKS / "5-8.csv").is_file()
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> None:
+    from test_workflow import PY, _env
+
+    _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=3")
+    reference = (smoke_repo / POINTS).read_bytes()
+    for p in (smoke_repo / "results/robustness/smoke").iterdir():
+        if p.is_dir():
+            for f in p.iterdir():
+                f.unlink()
+        else:
+            p.unlink()
+    proc = subprocess.Popen(
+        [PY, "-m", "snakemake", "-j1", "--config", "sweep_chunk_size=2", "--", POINTS],
+        cwd=smoke_repo,
+        env=_env(smoke_repo),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 600
+    while len(list((smoke_repo / CHUNKS).glob("*[0-9].csv"))) < 1:
+        assert proc.poll() is None, "the sweep ended before it could be killed"
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    done = {p.name: p.stat().st_mtime_ns for p in (smoke_repo / CHUNKS).glob("*[0-9].csv")}
+    assert 1 <= len(done) < 4 and not (smoke_repo / POINTS).exists()
+    from test_workflow import _snakemake
+
+    _snakemake(smoke_repo, "--unlock", check=True)
+    _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=2")
+    assert (smoke_repo / POINTS).read_bytes() == reference
+    for name, mtime in done.items():  # finished chunks were not run again
+        assert (smoke_repo / CHUNKS / name).stat().st_mtime_ns == mtime, name
+    assert len(list((smoke_repo / CHUNKS).glob("*[0-9].csv"))) == 4
