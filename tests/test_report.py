@@ -60,8 +60,7 @@ def test_every_caption_file_is_used_and_exists() -> None:
     present = {p.name for p in CAPTIONS.glob("*.rst")}
     assert {"workflow.rst", *(c for _, c in ITEMS.values())} <= named
     assert named <= present, f"captions named but missing: {sorted(named - present)}"
-    # robustness.rst waits for the robustness rule's report() wrapper
-    unused = present - named - {"robustness.rst"}
+    unused = present - named
     assert not unused, f"caption files no rule uses: {sorted(unused)}"
 
 

@@ -36,7 +36,18 @@ rule robustness_analysis:
         sources=notebook_sources("notebooks/robustness.ipynb"),
         renderer=RENDERER,
     output:
-        **ROBUSTNESS,
+        **{
+            **ROBUSTNESS,
+            # `make report`: the summary and the rendered notebook on the report page
+            "md": report(
+                ROBUSTNESS["md"], caption="../report/robustness.rst", category="Robustness"
+            ),
+            "html": report(
+                ROBUSTNESS["html"],
+                caption="../report/notebook_robustness.rst",
+                category="Rendered notebooks",
+            ),
+        },
     log:
         notebook=f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.ipynb",
         stderr=f"results/logs/robustness_{ROBUSTNESS_PRESET}.log",
