@@ -1,0 +1,307 @@
+"""Exact active-set polishing of an interior-point QP solution.
+
+An interior-point solution leaves flows of order ``sqrt(tol)`` where the exact
+optimum is 0 (a node at its set-point keeps its outflows slightly open); in
+closed loop that water leaks into the neighbours. :class:`ActiveSetPolisher`
+imposes the constraints that the primal-dual pair identifies as active as
+equalities, solves the KKT system of that equality-constrained QP exactly, and
+corrects the guess by active-set iterations until slacks and multipliers have
+the right signs to rounding: the polished point is then the QP's exact
+optimum, whatever interior point it started from. It is accepted only if it
+satisfies the KKT conditions (primal and dual feasibility, stationarity) to
+:data:`POLISH_TOL`. This is the polishing step of OSQP (Stellato et al., 2020,
+Sec. 4), applied to Clarabel's output.
+
+It depends only on the QP data (:class:`~coal.qp.QPData`), not on the MPC.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import OrderedDict
+from typing import Any, TypeAlias
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from coal.qp import QPData
+
+__all__ = ["EXACT_TOL", "POLISH_TOL", "ActiveSetPolisher"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Matrix: TypeAlias = FloatArray | sp.csr_matrix
+
+#: KKT tolerance of an accepted polished point, relative to the data scale.
+POLISH_TOL = 1e-9
+
+#: Sign tolerance (slacks and multipliers, relative) at which the active-set
+#: iterations stop: rounding level, so the polished point is the exact optimum.
+EXACT_TOL = 1e-11
+
+#: QPs with at most this many variables are polished with dense arrays: numpy
+#: matrix-vector products are then cheaper than scipy.sparse ones.
+DENSE_VARIABLES = 64
+
+#: Reduced KKT systems up to this size are inverted densely, larger ones get a
+#: sparse LU. Dense matrix-matrix work stays below 64: beyond it OpenBLAS goes
+#: multi-threaded, measured 1000x slower on a loaded 2-core machine.
+DENSE_KKT = 64
+
+#: Working sets of QPs with at most this many variables and rows store their whole
+#: solution map ``b -> (z, y)`` as one matrix: an iteration is then one product.
+OPERATOR_SIZE = DENSE_KKT
+
+
+class _WorkingSet:
+    """The exact KKT solution of the QP with one working set, as a map ``b -> (z, y, s)``.
+
+    Rows of the working set with a single nonzero (``x(0) = x0``, ``u >= 0``,
+    ``u <= u_max``) fix their variable and are eliminated; what remains is::
+
+        [[P_FF,  A_GF'], [z_F],   [-c_F - P_FX z_X]
+         [A_GF,  0    ]] [y_G]  = [b_G  - A_GX z_X]
+
+    over the free variables ``F`` and the other working rows ``G``. The multiplier
+    of a row fixing a variable follows from that variable's stationarity. Small
+    systems are inverted densely (those of the smallest QPs store the whole affine
+    map ``b -> (z, y)``), large ones get a sparse LU. The route depends only on
+    the sizes, so a point never depends on what the cache held before.
+    """
+
+    def __init__(self, pol: ActiveSetPolisher, active: NDArray[np.bool_]) -> None:
+        self.pol = pol
+        n, n_eq, rows = pol.n, pol.n_eq, pol.rows
+        work = np.concatenate([np.arange(n_eq), n_eq + np.flatnonzero(active)])
+        single = pol.single[work]
+        self.fix_rows = work[single]
+        self.fixed = pol.single_col[self.fix_rows]
+        if np.unique(self.fixed).size != self.fixed.size:
+            raise _Degenerate("two working rows fix one variable")
+        self.fix_coef = pol.single_coef[self.fix_rows]
+        self.general = work[~single]
+        is_free = np.ones(n, dtype=bool)
+        is_free[self.fixed] = False
+        self.free = np.flatnonzero(is_free)
+        nF, nG = self.free.size, self.general.size
+        # The reduced KKT matrix, picked out of the coordinates of P and A.
+        var = np.full(n, -1, dtype=np.int64)
+        var[self.free] = np.arange(nF)
+        row = np.full(rows, -1, dtype=np.int64)
+        row[self.general] = nF + np.arange(nG)
+        pr, pc = var[pol.P_row], var[pol.P_col]
+        kp = (pr >= 0) & (pc >= 0)
+        ar, ac = row[pol.A_row], var[pol.A_col]
+        ka = (ar >= 0) & (ac >= 0)
+        ar, ac, ad = ar[ka], ac[ka], pol.A_val[ka]
+        K = sp.coo_matrix(
+            (
+                np.concatenate([pol.P_val[kp], ad, ad]),
+                (np.concatenate([pr[kp], ar, ac]), np.concatenate([pc[kp], ac, ar])),
+            ),
+            shape=(nF + nG,) * 2,
+        )
+        self.M: FloatArray | None = None
+        self.verified = False
+        self.solve: Any
+        if nF + nG <= DENSE_KKT:
+            Kd = K.toarray()
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", sla.LinAlgWarning)
+                try:
+                    Kinv = sla.inv(Kd, check_finite=False)
+                except (np.linalg.LinAlgError, sla.LinAlgWarning, ValueError) as exc:
+                    raise _Degenerate("singular working set") from exc
+            # Verified once: every solve then meets its equations to this residual.
+            if np.abs(Kd @ Kinv - np.eye(nF + nG)).max(initial=0.0) > POLISH_TOL:
+                raise _Degenerate("ill-conditioned working set")
+            self.verified = True
+            self.solve = Kinv.__matmul__
+            # Decided by size alone, so a working set always gives the same bits.
+            if max(n, rows) <= OPERATOR_SIZE:
+                self._operator(Kinv)
+        else:
+            try:
+                self.solve = spla.splu(K.tocsc()).solve
+            except RuntimeError as exc:  # exactly singular: this working set is degenerate
+                raise _Degenerate("singular working set") from exc
+
+    def _operator(self, Kinv: FloatArray) -> None:
+        """Store ``[z; y] = M b + m0``, the same computation as :meth:`__call__`, unrolled."""
+        pol, nF, n, rows = self.pol, self.free.size, self.pol.n, self.pol.rows
+        P, AT, c = _dense(pol.P), _dense(pol.AT), pol.qp.c
+        Dz = np.zeros((n, rows))  # z_X = Dz b
+        Dz[self.fixed, self.fix_rows] = 1.0 / self.fix_coef
+        R = np.vstack([-(P @ Dz)[self.free], (np.eye(rows) - _dense(pol.A) @ Dz)[self.general]])
+        r0 = np.concatenate([-c[self.free], np.zeros(self.general.size)])
+        KR, kr0 = Kinv @ R, Kinv @ r0
+        Z, z0 = Dz, np.zeros(n)
+        Z[self.free], z0[self.free] = KR[:nF], kr0[:nF]
+        Y, y0 = np.zeros((rows, rows)), np.zeros(rows)
+        Y[self.general], y0[self.general] = KR[nF:], kr0[nF:]
+        Y[self.fix_rows] = -(P[self.fixed] @ Z + AT[self.fixed] @ Y) / self.fix_coef[:, None]
+        y0[self.fix_rows] = -(P[self.fixed] @ z0 + c[self.fixed] + AT[self.fixed] @ y0) / (
+            self.fix_coef
+        )
+        self.M, self.m0 = np.vstack([Z, Y]), np.concatenate([z0, y0])
+
+    def __call__(self, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Primal point, multipliers of every row and slacks ``b - A z``."""
+        pol = self.pol
+        if self.M is not None:
+            zy = self.M @ b + self.m0
+            z, y = zy[: pol.n], zy[pol.n :]
+            return z, y, b - pol.A @ z
+        nF, c = self.free.size, pol.qp.c
+        z = np.zeros(pol.n)
+        z[self.fixed] = b[self.fix_rows] / self.fix_coef
+        sol = self.solve(
+            np.concatenate([-(c + pol.times_P(z))[self.free], (b - pol.A @ z)[self.general]])
+        )
+        z[self.free] = sol[:nF]
+        y = np.zeros(pol.rows)
+        y[self.general] = sol[nF:]
+        # A row fixing a variable touches no other: its multiplier zeroes that variable's gradient.
+        grad = (pol.times_P(z) + c + pol.AT @ y)[self.fixed]
+        y[self.fix_rows] = -grad / self.fix_coef
+        return z, y, b - pol.A @ z
+
+    def accurate(self, z: FloatArray, y: FloatArray, slack: FloatArray) -> bool:
+        """Whether ``(z, y)`` meets stationarity and the working equalities to :data:`POLISH_TOL`.
+
+        A densely inverted working set was verified when it was built; a point from
+        a sparse LU is checked here.
+        """
+        if self.verified:
+            return True
+        pol = self.pol
+        Pz = pol.times_P(z)
+        stat = float(np.abs(Pz + pol.qp.c + pol.AT @ y).max(initial=0.0))
+        scale = max(1.0 + float(np.abs(Pz).max(initial=0.0)), 1.0 / pol.inv_c)
+        eq = float(np.abs(slack[self.general]).max(initial=0.0))
+        return stat <= POLISH_TOL * scale and eq <= POLISH_TOL * (1.0 + float(np.abs(slack).max()))
+
+
+class _Degenerate(Exception):
+    """A working set whose KKT system has no unique solution."""
+
+
+class ActiveSetPolisher:
+    """Exact solution of a player's QP on its active set (built once per compiled QP).
+
+    For the rows ``A z + s = b`` of the non-negative cone, an active row is imposed
+    as ``A_i z = b_i``; an inactive row gets ``y_i = 0``. Starting from the guess
+    of the interior-point pair (``y_i > s_i``), primal-dual active-set iterations
+    (Hintermuller, Ito & Kunisch, 2002) release rows with negative multipliers
+    and add violated rows until the set repeats. This settles the degenerate rows
+    an interior-point method leaves undecided, e.g. the flows of a node sitting at
+    its set-point, where both slack and multiplier are zero.
+
+    Each working set's KKT system is reduced and factorised once (see
+    :class:`_WorkingSet`) and kept in a small LRU cache: a player in closed loop
+    meets the same active sets again and again.
+
+    Attributes
+    ----------
+    n_factorizations
+        Working sets factorised so far (cache misses).
+
+    """
+
+    def __init__(self, qp: QPData, max_iter: int = 8, cache_size: int = 64) -> None:
+        self.qp, self.max_iter, self.cache_size = qp, max_iter, cache_size
+        self.n, self.n_eq, self.rows = qp.c.size, qp.n_zero, qp.b0.size
+        P = sp.coo_matrix(qp.P + sp.triu(qp.P, k=1).T)
+        A = sp.csr_matrix(qp.A)
+        A.sum_duplicates()
+        self.dense = self.n <= DENSE_VARIABLES
+        self.P: Matrix = P.toarray() if self.dense else P.tocsr()
+        # The MPC's Hessian is diagonal: then P z is one elementwise product.
+        diagonal = bool(np.all(P.row == P.col))
+        self._P_diag = P.tocsr().diagonal() if diagonal else None
+        self.A: Matrix = A.toarray() if self.dense else A
+        self.AT: Matrix = A.T.toarray() if self.dense else A.T.tocsr()
+        Ac = A.tocoo()
+        self.P_row, self.P_col, self.P_val = P.row, P.col, P.data
+        self.A_row, self.A_col, self.A_val = Ac.row, Ac.col, Ac.data
+        # Single-entry rows: their variable and coefficient (a bound, or x(0) = x0).
+        self.single = np.diff(A.indptr) == 1
+        self.single_col = np.full(self.rows, -1, dtype=np.int64)
+        self.single_coef = np.zeros(self.rows)
+        starts = A.indptr[:-1][self.single]
+        self.single_col[self.single] = A.indices[starts]
+        self.single_coef[self.single] = A.data[starts]
+        self.inv_c = 1.0 / (1.0 + float(np.max(np.abs(qp.c), initial=0.0)))
+        self._sets: OrderedDict[bytes, _WorkingSet | None] = OrderedDict()
+        self.n_factorizations = 0
+
+    def polish(self, b: FloatArray, s: FloatArray, y: FloatArray) -> FloatArray | None:
+        """Return the polished primal point, or ``None`` if no consistent active set was found.
+
+        The iterations run until the working set is consistent to rounding
+        (:data:`EXACT_TOL`), which pins down the unique optimum whatever the
+        interior-point guess was. If they stop short of that (a cycle, or
+        ``max_iter``), the least violating point is kept. It is returned only if
+        it satisfies the KKT conditions to :data:`POLISH_TOL`: the signs are
+        checked here, stationarity and the working equalities by the working set.
+        """
+        n_eq = self.n_eq
+        if self.rows == n_eq:  # no inequality: nothing for the interior point to leave undecided
+            return None
+        active = y[n_eq:] > s[n_eq:]
+        key = active.tobytes()
+        inv_b = 1.0 / (1.0 + float(np.abs(b).max()))
+        best, best_sign = None, POLISH_TOL
+        for _ in range(self.max_iter):
+            ws = self._working_set(key, active)
+            if ws is None:  # singular or contradictory working set
+                break
+            z, y_rows, slack = ws(b)
+            s_in, y_in = slack[n_eq:], y_rows[n_eq:]
+            sign = -min(float(s_in.min()) * inv_b, float(y_in.min()) * self.inv_c)
+            if sign <= best_sign:
+                best, best_sign = (ws, z, y_rows, slack), sign
+                if sign <= EXACT_TOL:
+                    break
+            active = y_in > s_in
+            new_key = active.tobytes()
+            if new_key == key:
+                break
+            key = new_key
+        if best is None or not best[0].accurate(best[1], best[2], best[3]):
+            return None
+        return best[1]
+
+    def times_P(self, z: FloatArray) -> FloatArray:
+        """``P z`` with the full symmetric Hessian."""
+        if self._P_diag is not None:
+            return np.asarray(self._P_diag * z)
+        return np.asarray(self.P @ z)
+
+    def _working_set(self, key: bytes, active: NDArray[np.bool_]) -> _WorkingSet | None:
+        if key in self._sets:
+            self._sets.move_to_end(key)
+            return self._sets[key]
+        self.n_factorizations += 1
+        try:
+            ws: _WorkingSet | None = _WorkingSet(self, active)
+        except _Degenerate:
+            ws = None
+        self._sets[key] = ws
+        if len(self._sets) > self.cache_size:
+            self._sets.popitem(last=False)
+        return ws
+
+
+def _sub(M: Matrix, rows: IntArray, cols: IntArray) -> Matrix:
+    """``M[rows][:, cols]`` for a dense array or a CSR matrix."""
+    if isinstance(M, np.ndarray):
+        return M[np.ix_(rows, cols)]
+    return M[rows][:, cols]
+
+
+def _dense(M: Matrix) -> FloatArray:
+    return M if isinstance(M, np.ndarray) else M.toarray()
