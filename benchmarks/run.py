@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import loop
 import pipeline
 import solves
+import sweep_cost
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -58,6 +59,8 @@ FULL: dict[str, Any] = {
     "run_repeats": 1,
     "grids": [4, 6, 8, 12, 16],
     "grid_steps": {4: 50, 6: 50, 8: 50, 12: 20, 16: 10},
+    # issue 10: the first 6 points of the laptop preset (4 imbalance, 2 random pairing)
+    "sweep": ["config/sweep/laptop.yaml", 0, 6],
 }
 QUICK: dict[str, Any] = {
     "sizes": [1, 2, 4],
@@ -68,6 +71,7 @@ QUICK: dict[str, Any] = {
     "run_repeats": 1,
     "grids": [4, 6],
     "grid_steps": {4: 5, 6: 5},
+    "sweep": ["config/sweep/smoke.yaml", 0, 4],
 }
 SCALING_RUNS: list[tuple[str, str | None]] = [("cen", None), ("dec", None), ("coo", "b")]
 
@@ -139,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     scaling = section("scaling", loop.scaling, config, plan["grids"], steps, SCALING_RUNS)
     report["scaling"] = {"rows": scaling, "exponents": loop.growth_exponents(scaling)}
     report["pipeline"] = section("pipeline", pipeline.by_rule, ROOT)
+    space, start, stop = plan["sweep"]
+    report["sweep"] = section("sweep", sweep_cost.per_point, ROOT / space, start, stop, ROOT)
     report["machine"]["load_average_end"] = list(os.getloadavg())
     report["total_seconds"] = time.perf_counter() - t_all
     report["targets"] = targets(report)
@@ -201,6 +207,15 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
             "met": bool(big),
         },
     ]
+    sw = r["sweep"]
+    out.append(
+        {
+            "target": f"a sweep point in a batch <= {sweep_cost.RATIO_TARGET}x separate processes",
+            "measured": f"{sw['ratio_vs_separate_runs']:.2f} ({sw['n_points']} points of "
+            f"{sw['space']}); {sw['ratio_vs_process_per_point']:.2f} against one process per point",
+            "met": sw["met"],
+        }
+    )
     if pipe.get("measured") and pipe.get("wall_s") is not None:
         out.append(
             {
@@ -386,6 +401,7 @@ def markdown(r: dict[str, Any]) -> str:
                 f"| {x['max_rss_mib']:.0f} |"
             )
     L += ["", "Rerun: `make bench` (full) or `.venv/bin/python benchmarks/run.py --quick`.", ""]
+    L += ["", *sweep_cost.markdown(r["sweep"])]
     return "\n".join(L)
 
 

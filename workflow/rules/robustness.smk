@@ -77,6 +77,11 @@ rule sweep_chunk:
         f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.benchmark.tsv"
     params:
         python=PY,
+    # For a cluster (profiles/slurm): a chunk of 10 laptop points peaks at ~3 GB RSS (the
+    # compiled QPs of up to 10 banks at Np <= 25) and takes ~1-2 CPU minutes.
+    resources:
+        mem_mb=4096,
+        runtime=30,
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
         start=r"\d+",
