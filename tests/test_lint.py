@@ -107,10 +107,12 @@ def test_ci_workflow_is_least_privilege_pinned_and_runs_the_suite() -> None:
     steps = _steps()
     checkout = [s for s in steps if str(s.get("uses", "")).startswith("actions/checkout@")]
     assert checkout and all(s["with"]["persist-credentials"] is False for s in checkout)
-    (python,) = [s for s in steps if str(s.get("uses", "")).startswith("actions/setup-python@")]
-    assert python["with"]["python-version"] == "3.11"
-    assert python["with"]["cache"] == "pip"
-    assert "environment.lock" in python["with"]["cache-dependency-path"].split()
+    pythons = [s for s in steps if str(s.get("uses", "")).startswith("actions/setup-python@")]
+    assert len(pythons) == len(doc["jobs"])
+    for python in pythons:
+        assert python["with"]["python-version"] == "3.11"
+        assert python["with"]["cache"] == "pip"
+        assert "environment.lock" in python["with"]["cache-dependency-path"].split()
     assert all(j["runs-on"].startswith("ubuntu") for j in doc["jobs"].values())
 
     runs = [str(s.get("run", "")) for s in steps]

@@ -20,6 +20,27 @@ concurrency:
   cancel-in-progress: true
 
 jobs:
+  lint:
+    name: lint (ruff, mypy, snakemake --lint, this workflow, CITATION.cff)
+    runs-on: ubuntu-24.04
+    timeout-minutes: 20
+    steps:
+      - uses: actions/checkout@3d3c42e5aac5ba805825da76410c181273ba90b1 # v7.0.1
+        with:
+          persist-credentials: false
+
+      - id: python
+        uses: actions/setup-python@5fda3b95a4ea91299a34e894583c3862153e4b97 # v7.0.0
+        with:
+          python-version: "3.11"
+          cache: pip
+          cache-dependency-path: environment.lock
+
+      - name: make lint
+        env:
+          PYTHON: ${{ steps.python.outputs.python-path }}
+        run: make lint
+
   test:
     name: reproduce, test, SLURM test (Python 3.11)
     runs-on: ubuntu-24.04
@@ -50,11 +71,10 @@ jobs:
           PYTHON: ${{ steps.python.outputs.python-path }}
         run: make reproduce
 
+      # The page is built even when the reference check has failed, and shows why.
       - name: make report
+        if: ${{ !cancelled() }}
         run: make report
-
-      - name: make lint
-        run: make lint
 
       - name: make test
         env:
