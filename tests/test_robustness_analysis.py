@@ -203,6 +203,14 @@ def test_small_consistent_set_falls_back_to_the_whole_space() -> None:
     assert v.basis == "whole space" and v.fraction.n_evaluated == 20
 
 
+def test_closest_point_ignores_failed_runs() -> None:
+    rows = [_row(0, cen=1.5e4), _row(1, cen=1.42e4), _row(2, status="qp failed")]
+    pts = rb.Points.from_rows(rows)
+    point, err = rb.closest_point(pts)  # type: ignore[misc]
+    assert point == 1 and err == pytest.approx(0.02 / 1.4)
+    assert "The closest point (point 1) misses by 1.4 %." in rb.pinning_text([], 0, (point, err))
+
+
 # ---------------------------------------------------------------- pinning
 
 

@@ -84,6 +84,7 @@ __all__ = [
     "build_summary",
     "check_aligned",
     "claim_fraction",
+    "closest_point",
     "consistent_masks",
     "in_intervals",
     "influence",
@@ -969,12 +970,28 @@ def influence(sens: Mapping[str, Sensitivity] | None) -> list[tuple[str, float]]
     return sorted(zip(names, map(float, score), strict=True), key=lambda t: (-t[1], t[0]))
 
 
-def pinning_text(pins: Sequence[Pinning], n_set: int) -> str:
+def closest_point(points: Points) -> tuple[int, float] | None:
+    """``(point, max_abs_err)`` of the successful point nearest to Table I, or ``None``."""
+    err = np.where(points.ok, points.numeric("max_abs_err"), np.nan)
+    if not np.isfinite(err).any():
+        return None
+    i = int(np.nanargmin(err))
+    return int(points.numeric("point")[i]), float(err[i])
+
+
+def pinning_text(
+    pins: Sequence[Pinning], n_set: int, closest: tuple[int, float] | None = None
+) -> str:
     """Say in one sentence what Table I pins down, from :func:`pinning` of every parameter."""
     if n_set < MIN_SET_SIZE:
+        near = (
+            ""
+            if closest is None
+            else f" The closest point (point {closest[0]}) misses by {100 * closest[1]:.2g} %."
+        )
         return (
             f"Only {n_set} point(s) reproduce Table I within {100 * RELATIVE_TOL:g} %: too few "
-            f"(fewer than {MIN_SET_SIZE}) to tell which parameters Table I pins down."
+            f"(fewer than {MIN_SET_SIZE}) to tell which parameters Table I pins down.{near}"
         )
     groups = {
         verdict: [p.parameter for p in pins if p.verdict == verdict]
@@ -1051,6 +1068,7 @@ def build_summary(
     v = verdicts(points, masks["within_1pct"], parameters, sens, statements)
     pins = {k: [pinning(points, p, m) for p in varying] for k, m in masks.items()}
     ranked = influence(sens)
+    closest = closest_point(points)
     return {
         "study": "robustness of the conclusions of Sec. V (Fele, Maestre & Camacho, ACC 2015)",
         "preset": preset,
@@ -1077,6 +1095,7 @@ def build_summary(
         "consistent_set": {
             k: {"n": int(m.sum()), "points": np.flatnonzero(m).tolist()} for k, m in masks.items()
         },
+        "closest": None if closest is None else {"point": closest[0], "max_abs_err": closest[1]},
         "pinning": {k: [asdict(p) for p in ps] for k, ps in pins.items()},
         "claims": {
             c: {k: asdict(claim_fraction(points, c, m)) for k, m in sets.items()} for c in CLAIMS
@@ -1088,7 +1107,7 @@ def build_summary(
         "influence": ranked,
         "verdicts": [asdict(x) for x in v],
         "findings": [
-            pinning_text(pins["within_1pct"], int(masks["within_1pct"].sum())),
+            pinning_text(pins["within_1pct"], int(masks["within_1pct"].sum()), closest),
             influence_text(ranked, method),
         ],
         "verdict": [x.sentence for x in v],
