@@ -936,9 +936,11 @@ def verdict_text(
             f" Too few points to place the 95 % interval on one side of "
             f"{_pct(ROBUST_LOWER)} or {_pct(REFUTED_UPPER)}."
         )
-    if category != "robust" and best is not None:
+    if category == "robust":
+        return text
+    if best is not None:
         text += f" The choice that decides it is {best.parameter}: {_split_words(best)}."
-    elif category != "robust" and driver is not None:
+    if driver is not None and (best is None or driver[0] != best.parameter):
         text += f" Its margin is most sensitive to {driver[0]}."
     return text
 
