@@ -364,7 +364,20 @@ def test_claim6_margin_is_lipschitz(
     base = C.claim_margins(_with(runs, "COO(a)", states=states), ids=[6])[6]
     states[-1, node] += eps
     moved = C.claim_margins(_with(runs, "COO(a)", states=states), ids=[6])[6]
-    assert abs(moved - base) <= abs(eps) / (C.REACHED_FRACTION * 0.25) + 1e-15
+    assert abs(moved - base) <= abs(eps) / ((C.REACHED_FRACTION - C.LEVEL_NOISE) * 0.25) + 1e-15
+
+
+@settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(noise=st.lists(st.floats(-1e-10, 1e-10), min_size=16, max_size=16))
+def test_claim6_flat_errors_fail_whatever_the_rounding(
+    runs: dict[str, SimulationResult], noise: list[float]
+) -> None:
+    # every node at the same error up to solver noise: no trend, margin exactly 0, not a coin toss
+    states = runs["COO(a)"].states.copy()
+    states[-1] = 0.49 + np.asarray(noise)
+    claim = _by_id(C.evaluate_claims(_with(runs, "COO(a)", states=states), ids=[6]))[6]
+    assert claim.evidence["(a) concordance(distance, error)"] == 0.0
+    assert claim.margin == 0.0 and not claim.passed
 
 
 def test_claim1_margin_is_continuous_at_the_threshold(runs: dict[str, SimulationResult]) -> None:

@@ -53,6 +53,7 @@ from coal.results import SimulationResult, atomic_write_text
 __all__ = [
     "ALLOCATION_TOL",
     "CLOSE_TO_CEN",
+    "LEVEL_NOISE",
     "NEEDS",
     "REACHED_FRACTION",
     "REQUIRED",
@@ -90,6 +91,11 @@ TABLE_RESOLUTION = 0.003
 #: the initial gap: four decades above the polished solver's 1e-10 agreement,
 #: three below anything visible in Fig. 1.
 TRAJECTORY_TOL = 1e-6
+#: Level differences up to this fraction of the initial gap are noise and weigh
+#: nothing in the concordances of claims 5 and 6 (the same four decades above the
+#: solver's 1e-10 as ``TRAJECTORY_TOL``), so that flat errors give a margin of
+#: exactly 0 (fails) instead of a sign drawn from rounding.
+LEVEL_NOISE = 1e-6
 #: The Shapley split (eq. (13)) is efficient, individually rational (eq. (14))
 #: and its side payments cancel to this relative accuracy. These are identities
 #: of floating-point arithmetic on the J's (rounding 1e-16); a real error in the
@@ -171,17 +177,20 @@ def _concordance(x: NDArray[np.float64], y: NDArray[np.float64], eta: float) -> 
     """Tolerance-weighted Kendall concordance of ``y`` with ``x``, in [-1, 1].
 
     Mean, over the pairs ``(i, j)`` with ``x_i != x_j``, of
-    ``sign(x_j - x_i) * clip((y_j - y_i) / eta, -1, 1)``: +1 when ``y`` rises
-    with ``x`` by at least ``eta`` in every pair, 0 when ``y`` is flat to within
-    ``eta``. Unlike a rank correlation it is Lipschitz in ``y`` (constant
-    ``1 / eta``), so ties broken by rounding do not move it. 0 if no pair
-    differs in ``x``.
+    ``sign(x_j - x_i) * w(y_j - y_i)``, where ``w(dy)`` is 0 for
+    ``|dy| <= LEVEL_NOISE``, rises linearly and is ``sign(dy)`` from ``|dy| >= eta``:
+    +1 when ``y`` rises with ``x`` by at least ``eta`` in every pair, exactly 0
+    when ``y`` is flat to within the noise. Unlike a rank correlation it is
+    Lipschitz in ``y`` (constant ``1 / (eta - LEVEL_NOISE)``), so neither ties
+    broken by rounding nor noise around a flat ``y`` decide its sign. 0 if no
+    pair differs in ``x``.
     """
     sx = np.sign(x[None, :] - x[:, None])
-    sy = np.clip((y[None, :] - y[:, None]) / eta, -1.0, 1.0)
+    dy = y[None, :] - y[:, None]
+    w = np.sign(dy) * np.clip((np.abs(dy) - LEVEL_NOISE) / (eta - LEVEL_NOISE), 0.0, 1.0)
     upper = np.triu(np.ones_like(sx, dtype=bool), k=1) & (sx != 0)
     n = int(upper.sum())
-    return float((sx * sy)[upper].sum() / n) if n else 0.0
+    return float((sx * w)[upper].sum() / n) if n else 0.0
 
 
 def _spearman(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
@@ -519,7 +528,8 @@ def _claim_cooperation_falls(results: Mapping[str, Runs]) -> Claim:
         "criterion": (
             "e_k = ||x(k) - x-bar|| / ||x(0) - x-bar||, n_k = enabled links at step k; "
             "C = mean over step pairs with n_k != n_l of sign(n_l - n_k) * "
-            f"clip((e_l - e_k) / eta, -1, 1), eta = {REACHED_FRACTION:g}; "
+            f"w(e_l - e_k), w(v) = sign(v) clip((|v| - nu) / (eta - nu), 0, 1), "
+            f"eta = {REACHED_FRACTION:g}, nu = {LEVEL_NOISE:g}; "
             "E = (T - 1 - last step with a link) / T; margin = min over (a), (b) of mean over "
             "seeds of min(C, E): positive iff cooperation is higher where the error is higher "
             "and no link is enabled at the last step (0 if COO never cooperates)"
@@ -540,7 +550,7 @@ def _claim_cooperation_falls(results: Mapping[str, Runs]) -> Claim:
         "coordination among agents is reduced until the structure of the overall control "
         "corresponds to a decentralized architecture once the setpoint is reached.",
         min(subs),
-        {"error_resolution": REACHED_FRACTION},
+        {"error_resolution": REACHED_FRACTION, "level_noise": LEVEL_NOISE},
         ev,
     )
 
@@ -563,8 +573,9 @@ def _claim_distance(results: Mapping[str, Runs]) -> Claim:
         "criterion": (
             "e_i = |x_i(T) - x-bar| / |x-bar - x0|, d_i = hops from the source; margin = min over "
             "(a), (b) of mean over seeds of the mean over node pairs with d_i != d_j of "
-            f"sign(d_j - d_i) * clip((e_j - e_i) / eta, -1, 1), eta = {REACHED_FRACTION:g}: "
-            "+1 if every farther node has an error larger by eta, 0 if errors are flat"
+            f"sign(d_j - d_i) * w(e_j - e_i), w(v) = sign(v) clip((|v| - nu) / (eta - nu), 0, 1), "
+            f"eta = {REACHED_FRACTION:g}, nu = {LEVEL_NOISE:g}: +1 if every farther node has an "
+            "error larger by eta, 0 if the errors are flat to within nu"
         )
     }
     subs = []
@@ -581,7 +592,7 @@ def _claim_distance(results: Mapping[str, Runs]) -> Claim:
         "the closer a subsystem is located to the external water inflow, the smaller is its "
         "final steady state error.",
         min(subs),
-        {"error_resolution": REACHED_FRACTION},
+        {"error_resolution": REACHED_FRACTION, "level_noise": LEVEL_NOISE},
         ev,
     )
 
