@@ -1,26 +1,59 @@
 """coal: coalitional model predictive control (Fele, Maestre & Camacho, ACC 2015).
 
-Data flows one way through the modules::
+The core, in the order data flows through it::
 
-    config -> network -> mpc -> coalitions -> bargaining -> simulate -> results
-                                                       -> tables / figures / claims / check
+    config, scheme -> network -> qp / polish -> mpc -> bank -> coalitions -> bargaining
+                   -> controller -> simulate -> results
+
+A user building on the package needs only what is exported here: build a
+network (:func:`grid_network`, :meth:`FlowNetwork.from_links`,
+:func:`load_network`), a configuration (:func:`load_config`), and call
+:func:`simulate`, or step a :class:`CoalitionalController` yourself. The
+replication study (Table I, the claims, the calibration, the robustness sweep,
+the figures) lives in :mod:`coal.study`, which the core never imports.
 """
 
-from coal.config import Config, ConfigError, load_config
-from coal.network import FlowNetwork, grid_network
-from coal.results import SimulationResult
-from coal.simulate import SCHEMES, simulate
+from importlib.metadata import PackageNotFoundError, version
 
-__version__ = "0.1.0"
+from coal.bank import ControllerBank
+from coal.bargaining import BargainingEvent, register_criterion, register_pairing
+from coal.coalitions import Coalition
+from coal.config import Config, ConfigError, load_config
+from coal.controller import CoalitionalController, ControlStep
+from coal.mpc import MPCSolution, PlayerMPC, SolverError
+from coal.network import Flow, FlowNetwork, NetworkError, grid_network, load_network
+from coal.results import SimulationResult
+from coal.scheme import SCHEMES, Scheme, SchemeError
+from coal.simulate import simulate
+
+try:  # the one place the version is written is pyproject.toml
+    __version__ = version(__name__)
+except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+    __version__ = "unknown"
 
 __all__ = [
     "SCHEMES",
+    "BargainingEvent",
+    "Coalition",
+    "CoalitionalController",
     "Config",
     "ConfigError",
+    "ControlStep",
+    "ControllerBank",
+    "Flow",
     "FlowNetwork",
+    "MPCSolution",
+    "NetworkError",
+    "PlayerMPC",
+    "Scheme",
+    "SchemeError",
     "SimulationResult",
+    "SolverError",
     "__version__",
     "grid_network",
     "load_config",
+    "load_network",
+    "register_criterion",
+    "register_pairing",
     "simulate",
 ]

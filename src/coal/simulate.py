@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from coal import __name__ as _pkg
+import coal
 from coal.bank import ControllerBank
 from coal.bargaining import BargainingEvent, Criterion, PairingRule
 from coal.coalitions import Structure
@@ -168,14 +168,5 @@ def simulate(
             "max_qp_solves_per_step": bank.max_solves_per_step,
             "polish_rejected": bank.polish_rejected - rejected0,
         },
-        version=_version(),
+        version=coal.__version__,
     )
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(_pkg)
-    except PackageNotFoundError:
-        return "unknown"

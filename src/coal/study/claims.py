@@ -212,17 +212,8 @@ def _level_gap(r: SimulationResult) -> float:
 
 
 def _hop_distance(result: SimulationResult) -> NDArray[np.int64]:
-    """Hops from the source to every node.
-
-    From the result's network (``result.network.hop_distance()``) when it has
-    one; otherwise the paper's G x G grid with the source at the top-left node.
-    """
-    hop = getattr(getattr(result, "network", None), "hop_distance", None)
-    if callable(hop):
-        return np.asarray(hop(), dtype=np.int64)
-    G = int(result.config["grid_size"])
-    idx = np.arange(G * G)
-    return np.asarray(idx // G + idx % G, dtype=np.int64)
+    """Hops from the nearest source to every node, on the result's own network."""
+    return result.network.hop_distance
 
 
 def _runs(results: Mapping[str, Runs], label: str) -> list[SimulationResult]:

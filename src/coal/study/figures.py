@@ -4,7 +4,11 @@
 * :func:`plot_coalitions` is Fig. 2: snapshots of the grid under COO(b) with
   the enabled links and the coalitions, and the number of enabled links per step.
 
-Figures use the Agg backend and are saved by :func:`save_figure` with the
+Both work on any network: nodes are coloured by their hop distance from the
+sources (computed on the graph) and drawn at the network's positions (the
+grid layout for the paper's grid, layers by hop distance otherwise).
+Importing this module does not choose a matplotlib backend; the workflow runs
+with ``MPLBACKEND=Agg``. Figures are saved by :func:`save_figure` with the
 metadata that carries a date or a version removed, so that a rerun writes
 byte-identical PNG and PDF files; each file is written to a temporary name and
 renamed, so an interrupted run never leaves a truncated figure.
@@ -17,16 +21,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from coal.network import grid_network
+from coal.network import FlowNetwork
 from coal.results import SimulationResult, atomic_write_bytes
 
 __all__ = [
@@ -73,14 +74,13 @@ def plot_states(results: Sequence[SimulationResult]) -> Figure:
         squeeze=False,
         layout="constrained",
     )
-    G = int(results[0].config["grid_size"])
-    net = grid_network(G)
-    hops = np.array([r + c for r, c in net.positions])
+    net = results[0].network
+    hops = net.hop_distance
     cmap = plt.get_cmap("viridis")
     norm = matplotlib.colors.Normalize(vmin=0, vmax=max(int(hops.max()), 1))
     for ax, res in zip(axes[0], results, strict=True):
-        if int(res.config["grid_size"]) != G:
-            raise ValueError("plot_states: all results must share grid_size")
+        if res.network != net:
+            raise ValueError("plot_states: all results must share one network")
         t = np.arange(res.states.shape[0]) * float(res.config["sampling_time"])
         for i in range(res.states.shape[1]):
             ax.plot(t, res.states[:, i], color=cmap(norm(hops[i])), lw=1.0)
@@ -108,8 +108,7 @@ def describe_states(results: Sequence[SimulationResult], tol: float = 0.01) -> s
     """
     lines = []
     for res in results:
-        net = grid_network(int(res.config["grid_size"]))
-        hops = np.array([r + c for r, c in net.positions], dtype=float)
+        hops = res.network.hop_distance.astype(float)
         err = np.abs(res.states[-1] - float(res.config["setpoint"]))
         near = [i for i in range(len(err)) if err[i] <= tol]
         corr = float(np.corrcoef(hops, err)[0, 1]) if np.ptp(err) > 0 else float("nan")
@@ -171,9 +170,8 @@ def plot_coalitions(result: SimulationResult, steps: Sequence[int]) -> Figure:
     bad = [s for s in steps if not 0 <= s < T]
     if bad or not steps:
         raise ValueError(f"snapshot steps {list(steps)} must be non-empty and within 0..{T - 1}")
-    G = int(result.config["grid_size"])
-    net = grid_network(G)
-    pos = np.array([(c, -r) for r, c in net.positions], dtype=float)  # x = column, y = -row
+    net = result.network
+    pos = net.layout
     nrows = -(-len(steps) // 6)  # at most 6 snapshots per row, rows filled evenly
     ncols = -(-len(steps) // nrows)
     fig = plt.figure(figsize=(2.1 * ncols, 2.1 * nrows + 2.2), layout="constrained")
@@ -181,7 +179,7 @@ def plot_coalitions(result: SimulationResult, steps: Sequence[int]) -> Figure:
     colours = plt.get_cmap("tab10")
     for idx, k in enumerate(steps):
         ax = fig.add_subplot(gs[idx // ncols, idx % ncols])
-        _draw_snapshot(ax, result, int(k), pos, net.links, colours)
+        _draw_snapshot(ax, result, int(k), pos, net, colours)
     ax = fig.add_subplot(gs[nrows, :])
     n_links = result.n_enabled_links
     t = np.arange(T)
@@ -202,12 +200,12 @@ def _draw_snapshot(
     result: SimulationResult,
     k: int,
     pos: NDArray[np.float64],
-    links: Sequence[tuple[int, int]],
+    net: FlowNetwork,
     colours: matplotlib.colors.Colormap,
 ) -> None:
     enabled = set(map(tuple, result.links[k]))
     label = result.players[k]
-    for i, j in links:
+    for i, j in net.links:
         on = (i, j) in enabled
         ax.plot(
             pos[[i, j], 0],
@@ -227,8 +225,11 @@ def _draw_snapshot(
             edgecolors="0.3",
             c="white" if alone else [colours(int(label[i]) % 10)],
         )
-    ax.scatter(pos[0, 0] - 0.45, pos[0, 1] + 0.45, marker="v", s=30, c="C0", zorder=3)
-    ax.scatter(pos[-1, 0] + 0.45, pos[-1, 1] - 0.45, marker="v", s=30, c="C0", zorder=3)
+    # Sources enter from the upper left of their node, sinks leave to the lower right.
+    for node in net.sources:
+        ax.scatter(pos[node, 0] - 0.45, pos[node, 1] + 0.45, marker="v", s=30, c="C0", zorder=3)
+    for node in net.sinks:
+        ax.scatter(pos[node, 0] + 0.45, pos[node, 1] - 0.45, marker="v", s=30, c="C0", zorder=3)
     ax.set_title(f"k = {k}: {len(enabled)} links", fontsize=9)
     ax.set_xlim(pos[:, 0].min() - 0.7, pos[:, 0].max() + 0.7)
     ax.set_ylim(pos[:, 1].min() - 0.7, pos[:, 1].max() + 0.7)

@@ -1,0 +1,127 @@
+"""The package's shape: the core never imports the study, and library modules stay libraries."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+import coal
+
+SRC = Path(coal.__file__).resolve().parent
+CORE = sorted(p for p in SRC.glob("*.py") if p.name not in ("cli.py", "__init__.py"))
+STUDY = sorted((SRC / "study").glob("*.py"))
+#: Modules that are command lines, not libraries.
+ENTRY_POINTS = {SRC / "cli.py", SRC / "study" / "cli.py"}
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module a file imports, at any depth (lazy imports and TYPE_CHECKING included)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+            names |= {f"{node.module}.{a.name}" for a in node.names}
+    return names
+
+
+def test_the_core_exists_where_the_docs_say() -> None:
+    names = {p.stem for p in CORE}
+    expected = {"network", "mpc", "qp", "polish", "bank", "coalitions", "bargaining"}
+    assert {*expected, "controller", "simulate", "results", "scheme", "config"} <= names
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: p.name)
+def test_core_never_imports_the_study(path: Path) -> None:
+    bad = sorted(n for n in _imports(path) if n == "coal.study" or n.startswith("coal.study."))
+    assert not bad, f"{path.name} imports {bad}"
+
+
+def _runtime_imports(path: Path) -> set[str]:
+    """Top-level packages imported outside ``if TYPE_CHECKING:`` blocks."""
+    found: set[str] = set()
+    todo: list[ast.AST] = [ast.parse(path.read_text(), str(path))]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            todo += node.orelse
+            continue
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module.split(".")[0])
+        todo += list(ast.iter_child_nodes(node))
+    return found
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: p.name)
+def test_only_the_qp_module_touches_cvxpy(path: Path) -> None:
+    if path.name == "qp.py":
+        assert "cvxpy" in _runtime_imports(path)
+    else:
+        assert "cvxpy" not in _runtime_imports(path), f"{path.name} imports cvxpy"
+
+
+@pytest.mark.parametrize("path", [*CORE, *STUDY], ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_library_modules_hold_no_argparse_entry_point(path: Path) -> None:
+    if path in ENTRY_POINTS:
+        pytest.skip("a command-line module")
+    assert "argparse" not in _imports(path), f"{path.name} builds a command line"
+    assert "__main__" not in path.read_text(), f"{path.name} is runnable as a script"
+
+
+def test_importing_coal_loads_neither_the_study_nor_cvxpy_nor_pyplot() -> None:
+    code = (
+        "import sys, coal\n"
+        "bad = [m for m in sys.modules if m.startswith(('coal.study', 'cvxpy', "
+        "'matplotlib.pyplot'))]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_importing_figures_does_not_choose_a_backend() -> None:
+    code = (
+        "import matplotlib\n"
+        "matplotlib.use('svg')\n"
+        "import coal.study.figures\n"
+        "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend()\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _numbers(path: Path) -> set[float]:
+    return {
+        float(n.value)
+        for n in ast.walk(ast.parse(path.read_text()))
+        if isinstance(n, ast.Constant) and isinstance(n.value, int | float)
+        and not isinstance(n.value, bool)
+    }  # fmt: skip
+
+
+def test_the_papers_numbers_live_only_in_references_yaml() -> None:
+    refs = yaml.safe_load((SRC.parents[1] / "references.yaml").read_text())["table1"]
+    paper = {float(entry["value"]) for entry in refs.values()}
+    assert len(paper) == 4
+    for path in [*CORE, *STUDY]:
+        assert not (_numbers(path) & paper), f"{path.name} writes a Table I value"
+
+
+def test_the_public_api_is_exported_from_coal() -> None:
+    for name in (
+        "simulate", "load_config", "FlowNetwork", "grid_network", "load_network",
+        "CoalitionalController", "SimulationResult", "SolverError", "Coalition",
+        "BargainingEvent", "PlayerMPC", "Scheme",
+    ):  # fmt: skip
+        assert name in coal.__all__ and hasattr(coal, name), name
+
+
+def test_simulate_given_a_dict_says_to_call_load_config() -> None:
+    with pytest.raises(TypeError, match="load_config"):
+        coal.simulate({"horizon": 12}, "cen")  # type: ignore[arg-type]
