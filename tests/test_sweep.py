@@ -251,15 +251,24 @@ def test_sweep_cli_and_module_accept_the_same_options() -> None:
 
 @pytest.fixture(scope="module")
 def smoke_repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from test_workflow import _copy_repo
+    import fnmatch
+    import shutil
 
-    return _copy_repo(tmp_path_factory.mktemp("sweep") / "repo")
+    from test_workflow import IGNORE
+
+    def ignore(folder: str, names: list[str]) -> set[str]:
+        # also any other venv next to .venv (e.g. .venv-lab): the copy runs the main one
+        return set(IGNORE(folder, names)) | set(fnmatch.filter(names, ".venv*"))
+
+    dst = tmp_path_factory.mktemp("sweep") / "repo"
+    shutil.copytree(REPO, dst, ignore=ignore)
+    return dst
 
 
 def _smoke(root: Path, *args: str) -> None:
     from test_workflow import _snakemake
 
-    _snakemake(root, *args, "results/robustness/smoke/points.csv", check=True)
+    _snakemake(root, *args, "--", "results/robustness/smoke/points.csv", check=True)
 
 
 POINTS = "results/robustness/smoke/points.csv"
@@ -310,15 +319,17 @@ def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> N
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
+    # With -j1 the next chunk starts (its log appears) only once Snakemake has recorded the
+    # previous one as finished; a chunk on disk but not yet recorded is rightly rerun.
     deadline = time.monotonic() + 600
-    while len(list((smoke_repo / CHUNKS).glob("*[0-9].csv"))) < 1:
+    while len(list((smoke_repo / CHUNKS).glob("*.log"))) < 2:
         assert proc.poll() is None, "the sweep ended before it could be killed"
         assert time.monotonic() < deadline
-        time.sleep(0.1)
+        time.sleep(0.05)
+    done = {p.name: p.stat().st_mtime_ns for p in (smoke_repo / CHUNKS).glob("*[0-9].csv")}
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=60)
-    done = {p.name: p.stat().st_mtime_ns for p in (smoke_repo / CHUNKS).glob("*[0-9].csv")}
-    assert 1 <= len(done) < 4 and not (smoke_repo / POINTS).exists()
+    assert len(done) == 1 and not (smoke_repo / POINTS).exists()
     from test_workflow import _snakemake
 
     _snakemake(smoke_repo, "--unlock", check=True)
