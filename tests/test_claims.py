@@ -17,6 +17,7 @@ from coal.config import load_config
 from coal.results import SimulationResult
 from coal.simulate import ControllerBank, network_from_config, simulate
 from coal.study import claims as C
+from coal.study.cli import main as study_cli
 
 #: The calibrated point (notebooks/calibration.ipynb), deterministic pairing: quick, fixed runs.
 OVERRIDES = {
@@ -208,7 +209,7 @@ def test_write_and_cli(runs: dict[str, SimulationResult], tmp_path: Path) -> Non
         files.append(str(p))
     out_json, out_md = tmp_path / "claims.json", tmp_path / "claims.md"
     claims = C.evaluate_claims(runs)
-    rc = C.main(["--results", *files, "--json", str(out_json), "--md", str(out_md)])
+    rc = study_cli(["claims", "--results", *files, "--json", str(out_json), "--md", str(out_md)])
     assert all(c.passed for c in claims)
     assert rc == 0
     data = json.loads(out_json.read_text())
@@ -220,13 +221,10 @@ def test_write_and_cli(runs: dict[str, SimulationResult], tmp_path: Path) -> Non
     bad = runs["DEC"].states.copy()
     bad[-1, 5] = 0.5
     dataclasses.replace(runs["DEC"], states=bad).to_json(tmp_path / "DEC.json")
-    assert C.main(["--results", *files, "--json", str(out_json), "--md", str(out_md)]) == 1
-    assert (
-        C.main(
-            ["--results", str(tmp_path / "nope.json"), "--json", str(out_json), "--md", str(out_md)]
-        )
-        == 2
-    )
+    args = ["claims", "--results", *files, "--json", str(out_json), "--md", str(out_md)]
+    assert study_cli(args) == 1
+    missing = str(tmp_path / "nope.json")
+    assert study_cli(["claims", "--results", missing, "--json", str(out_json), "--md", "x.md"]) == 2
 
 
 # --- margins: one number per claim, positive iff it holds --------------------------------

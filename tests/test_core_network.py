@@ -30,7 +30,8 @@ def test_grid_counts_and_row_major_numbering(G: int) -> None:
             if r + 1 < G:
                 expected.add((i, i + G))
     assert set(net.links) == expected
-    assert net.positions == tuple((float(c), -float(r)) for r, c in (_rc(i, G) for i in range(G * G)))
+    rc = [_rc(i, G) for i in range(G * G)]
+    assert net.positions == tuple((float(c), -float(r)) for r, c in rc)
 
 
 @pytest.mark.parametrize("G", [2, 3, 4])

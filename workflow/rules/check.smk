@@ -10,7 +10,7 @@ rule check:
     input:
         table="results/table1.json",
         references=REFERENCES,
-        sources=sources("coal.study.check"),
+        sources=sources("coal.study.cli", "coal.study.check"),
     output:
         json="results/check.json",
     log:
@@ -20,7 +20,7 @@ rule check:
         "results/benchmarks/rules/check.tsv"
     params:
         python=PY,
-        module="coal.study.check",
+        module="coal.study.cli check",
     shell:
         "{params.python} -m {params.module} --table {input.table:q} --references {input.references:q} "
         "--md {log.md:q} --json {output.json:q} 2>&1 | tee {log.stderr:q}"
@@ -31,7 +31,7 @@ rule claims:
     input:
         sims=expand("results/sim/{run}.json", run=RUNS),
         seeds=expand("results/seeds/{run}.json", run=COALITIONAL),
-        sources=sources("coal.study.claims"),
+        sources=sources("coal.study.cli", "coal.study.claims"),
     output:
         json="results/claims.json",
     log:
@@ -41,7 +41,7 @@ rule claims:
         "results/benchmarks/rules/claims.tsv"
     params:
         python=PY,
-        module="coal.study.claims",
+        module="coal.study.cli claims",
     shell:
         "{params.python} -m {params.module} --results {input.sims:q} --seeds {input.seeds:q} "
         "--json {output.json:q} --md {log.md:q} 2>&1 | tee {log.stderr:q}"
@@ -51,7 +51,7 @@ rule readme:
     """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
     input:
         table="results/table1.md",
-        sources=sources("coal.study.tables"),
+        sources=sources("coal.study.cli", "coal.study.tables"),
     output:
         stamp="results/readme_table1.md",
     log:
@@ -62,5 +62,5 @@ rule readme:
         python=PY,
         readme="README.md",
     shell:
-        "{params.python} -m coal.study.tables readme --table {input.table:q} --readme {params.readme:q} "
+        "{params.python} -m coal.study.cli readme --table {input.table:q} --readme {params.readme:q} "
         "--stamp {output.stamp:q} > {log:q} 2>&1"

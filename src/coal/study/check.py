@@ -1,6 +1,6 @@
 """The reference check: every reproduced Table I number within its tolerance.
 
-``python -m coal.study.check --table results/table1.json --references references.yaml
+``python -m coal.study.cli check --table results/table1.json --references references.yaml
 --md results/check.md --json results/check.json`` compares the reproduced
 value of each entry of ``references.yaml`` with the published one, using the
 values of the references file (not the copy inside the table, which could be
@@ -10,18 +10,14 @@ naming every entry out of tolerance, when any is.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
-from coal.results import atomic_write_text
-from coal.study.tables import Reference, load_references, read_table1
+from coal.study.tables import Reference
 
-__all__ = ["Comparison", "compare", "main", "report_markdown"]
+__all__ = ["Comparison", "compare", "report_markdown"]
 
 
 @dataclass(frozen=True)
@@ -113,45 +109,3 @@ def report_markdown(comparisons: Sequence[Comparison], table: str, references: s
     if failed:
         lines += ["", "Out of tolerance:", ""] + [f"- {c.message()}" for c in failed]
     return "\n".join(lines) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns 0 if every entry is within tolerance, 1 if not, 2 on bad input."""
-    p = argparse.ArgumentParser(
-        prog="python -m coal.study.check",
-        description="Compare the reproduced Table I with the published values.",
-    )
-    p.add_argument("--table", required=True, help="results/table1.json")
-    p.add_argument("--references", required=True, help="references.yaml")
-    p.add_argument("--md", required=True, help="where to write the Markdown report")
-    p.add_argument("--json", required=True, help="where to write the JSON verdict")
-    args = p.parse_args(argv)
-    try:
-        refs = load_references(args.references)
-        rows = read_table1(args.table)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"coal.study.check: error: {exc}", file=sys.stderr)
-        return 2
-    comparisons = compare(rows, refs)
-    failed = [c for c in comparisons if not c.passed]
-    atomic_write_text(args.md, report_markdown(comparisons, args.table, args.references))
-    verdict = {
-        "passed": not failed,
-        "failed": [c.label for c in failed],
-        "entries": [asdict(c) for c in comparisons],
-    }
-    atomic_write_text(args.json, json.dumps(verdict, indent=1) + "\n")
-    for c in comparisons:
-        print(f"coal.study.check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
-    if failed:
-        print(
-            "coal.study.check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
-            file=sys.stderr,
-        )
-        return 1
-    print(f"coal.study.check: all {len(comparisons)} entries within tolerance")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

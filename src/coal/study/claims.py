@@ -30,16 +30,14 @@ as follows:
   Figs. 1-2 show single runs, so these are properties of a run, and a mean
   trajectory (a mean link count, mean final errors) is no run's trajectory.
 
-Run as ``python -m coal.study.claims --results R.json ... [--seeds S.json ...]
+Run as ``python -m coal.study.cli claims --results R.json ... [--seeds S.json ...]
 --json claims.json --md claims.md``; the exit status is 1 if any claim fails.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coal.results import SimulationResult, atomic_write_text
+from coal.scheme import Scheme
 
 __all__ = [
     "ALLOCATION_TOL",
@@ -63,8 +62,8 @@ __all__ = [
     "Runs",
     "claim_margins",
     "evaluate_claims",
-    "main",
     "shapley_table",
+    "summary_label",
     "write_claims",
 ]
 
@@ -782,53 +781,6 @@ def write_claims(claims: Sequence[Claim], json_path: str | Path, md_path: str | 
     atomic_write_text(md_path, _markdown(claims))
 
 
-def _label_of_summary(d: Mapping[str, Any]) -> str:
-    return str(d["scheme"]).upper() + (f"({d['cost']})" if d.get("cost") else "")
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: evaluate the claims from result files and write the reports.
-
-    Returns
-    -------
-    int
-        0 if every claim passes, 1 if any fails, 2 on bad input.
-
-    """
-    parser = argparse.ArgumentParser(
-        prog="python -m coal.study.claims", description="Check the seven claims of Section V."
-    )
-    parser.add_argument("--results", nargs="+", required=True, help="SimulationResult JSON files")
-    parser.add_argument(
-        "--seeds", nargs="*", default=[], help="seed summary JSON files (coal seeds)"
-    )
-    parser.add_argument("--json", required=True, help="output claims JSON")
-    parser.add_argument("--md", required=True, help="output claims Markdown")
-    args = parser.parse_args(argv)
-    try:
-        results = {}
-        for p in args.results:
-            r = SimulationResult.from_json(p)
-            results[r.label] = r
-        summaries = {}
-        for p in args.seeds:
-            with Path(p).open() as fh:
-                d = json.load(fh)
-            summaries[_label_of_summary(d)] = d
-        claims = evaluate_claims(results, summaries)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    write_claims(claims, args.json, args.md)
-    failed = [c for c in claims if not c.passed]
-    print(f"{len(claims) - len(failed)}/{len(claims)} claims pass")
-    if failed:
-        print(
-            "failed: " + ", ".join(f"claim {c.id} ({c.statement})" for c in failed), file=sys.stderr
-        )
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def summary_label(d: Mapping[str, Any]) -> str:
+    """Return the table label of a seed summary, e.g. ``'COO(b)'`` (see :mod:`coal.study.seeds`)."""
+    return Scheme.of(d["scheme"], d.get("cost")).label

@@ -18,7 +18,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from itertools import pairwise
 from pathlib import Path
@@ -430,32 +430,3 @@ def inject_markdown(
         raise ValueError(f"{end!r} must come after {start!r}")
     _, tail = rest.split(end)
     return f"{head}{start}\n{block.rstrip()}\n{end}{tail}"
-
-
-def _main(argv: Sequence[str] | None = None) -> int:
-    """``python -m coal.study.tables readme --table results/table1.md --readme README.md``."""
-    import argparse
-    import sys
-
-    p = argparse.ArgumentParser(prog="python -m coal.study.tables")
-    sub = p.add_subparsers(dest="command", required=True)
-    rd = sub.add_parser("readme", help="inject a Markdown table between the README markers")
-    rd.add_argument("--table", required=True, help="Markdown file to inject (results/table1.md)")
-    rd.add_argument("--readme", required=True, help="the README to update in place")
-    rd.add_argument("--stamp", required=True, help="file that receives the injected block")
-    args = p.parse_args(argv)
-    block = Path(args.table).read_text()
-    readme = Path(args.readme)
-    try:
-        new = inject_markdown(readme.read_text(), block)
-    except ValueError as exc:
-        print(f"coal.study.tables: error: {args.readme}: {exc}", file=sys.stderr)
-        return 2
-    if new != readme.read_text():
-        atomic_write_text(readme, new)
-    atomic_write_text(args.stamp, block)
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(_main())

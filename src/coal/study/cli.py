@@ -1,0 +1,134 @@
+"""The study's command line, run by the workflow's rules: ``python -m coal.study.cli COMMAND``.
+
+* ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
+* ``claims``: evaluate the seven claims of Sec. V (rule ``claims``);
+* ``readme``: inject a generated Markdown block between the README's markers.
+
+The library modules (:mod:`~coal.study.check`, :mod:`~coal.study.claims`,
+:mod:`~coal.study.tables`) hold the logic; this module only parses arguments,
+reads the files and reports, with exit status 0 (pass), 1 (a check failed) or
+2 (bad input).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+from coal.results import SimulationResult, atomic_write_text
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m coal.study.cli", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    check = sub.add_parser("check", help="compare Table I with the published values")
+    check.add_argument("--table", required=True, help="results/table1.json")
+    check.add_argument("--references", required=True, help="references.yaml")
+    check.add_argument("--md", required=True, help="where to write the Markdown report")
+    check.add_argument("--json", required=True, help="where to write the JSON verdict")
+    claims = sub.add_parser("claims", help="check the seven claims of Section V")
+    claims.add_argument("--results", nargs="+", required=True, help="SimulationResult JSON files")
+    claims.add_argument("--seeds", nargs="*", default=[], help="seed summaries (coal seeds)")
+    claims.add_argument("--json", required=True, help="output claims JSON")
+    claims.add_argument("--md", required=True, help="output claims Markdown")
+    readme = sub.add_parser("readme", help="inject a Markdown block between the README markers")
+    readme.add_argument("--table", required=True, help="Markdown file to inject")
+    readme.add_argument("--readme", required=True, help="the README to update in place")
+    readme.add_argument("--stamp", required=True, help="file that receives the injected block")
+    readme.add_argument("--start", default=None, help="start marker (default: Table I's)")
+    readme.add_argument("--end", default=None, help="end marker (default: Table I's)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = _parser().parse_args(argv)
+    command = {"check": _check, "claims": _claims, "readme": _readme}[args.command]
+    return command(args)
+
+
+def _check(args: argparse.Namespace) -> int:
+    from coal.study.check import compare, report_markdown
+    from coal.study.tables import load_references, read_table1
+
+    try:
+        refs = load_references(args.references)
+        rows = read_table1(args.table)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"coal check: error: {exc}", file=sys.stderr)
+        return 2
+    comparisons = compare(rows, refs)
+    failed = [c for c in comparisons if not c.passed]
+    atomic_write_text(args.md, report_markdown(comparisons, args.table, args.references))
+    verdict = {
+        "passed": not failed,
+        "failed": [c.label for c in failed],
+        "entries": [asdict(c) for c in comparisons],
+    }
+    atomic_write_text(args.json, json.dumps(verdict, indent=1) + "\n")
+    for c in comparisons:
+        print(f"coal check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
+    if failed:
+        print(
+            "coal check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
+            file=sys.stderr,
+        )
+        return 1
+    print(f"coal check: all {len(comparisons)} entries within tolerance")
+    return 0
+
+
+def _claims(args: argparse.Namespace) -> int:
+    from coal.study.claims import evaluate_claims, summary_label, write_claims
+
+    try:
+        results = {}
+        for p in args.results:
+            r = SimulationResult.from_json(p)
+            results[r.label] = r
+        summaries = {}
+        for p in args.seeds:
+            with Path(p).open() as fh:
+                d = json.load(fh)
+            summaries[summary_label(d)] = d
+        claims = evaluate_claims(results, summaries)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"coal claims: error: {exc}", file=sys.stderr)
+        return 2
+    write_claims(claims, args.json, args.md)
+    failed = [c for c in claims if not c.passed]
+    print(f"{len(claims) - len(failed)}/{len(claims)} claims pass")
+    if failed:
+        print(
+            "failed: " + ", ".join(f"claim {c.id} ({c.statement})" for c in failed), file=sys.stderr
+        )
+        return 1
+    return 0
+
+
+def _readme(args: argparse.Namespace) -> int:
+    from coal.study.tables import README_END, README_START, inject_markdown
+
+    block = Path(args.table).read_text()
+    readme = Path(args.readme)
+    try:
+        new = inject_markdown(
+            readme.read_text(), block, args.start or README_START, args.end or README_END
+        )
+    except ValueError as exc:
+        print(f"coal readme: error: {args.readme}: {exc}", file=sys.stderr)
+        return 2
+    if new != readme.read_text():
+        atomic_write_text(readme, new)
+    atomic_write_text(args.stamp, block)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
