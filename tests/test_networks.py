@@ -303,3 +303,49 @@ def test_layout_without_positions_is_by_hop_distance() -> None:
     net = FlowNetwork.from_links(4, [(0, 1), (0, 2), (1, 3)], sources=[(0, None)])
     np.testing.assert_array_equal(net.layout[:, 0], net.hop_distance)
     assert len({tuple(p) for p in net.layout}) == 4  # no two nodes on one spot
+
+
+# ------------------------------------------------------------------ the file's schema
+
+STRUCTURAL = [
+    (RING, True),
+    ({**RING, "sinks": [], "positions": [[0, 0]] * 6, "a": [1.0] * 6, "input_max": 0.5}, True),
+    ({**RING, "nodes": 0}, False),
+    ({**RING, "nodes": 2.5}, False),
+    ({**RING, "links": [[0, 1, 2]]}, False),
+    ({**RING, "links": [[0, "a"]]}, False),
+    ({**RING, "sources": []}, False),
+    ({**RING, "sources": [{"node": 0, "max": 0}]}, False),
+    ({**RING, "sources": [{"node": 0, "flow": 1}]}, False),
+    ({**RING, "sinks": [{"max": 1}]}, False),
+    ({**RING, "input_max": -1}, False),
+    ({**RING, "sampling_time": 0}, False),
+    ({**RING, "colour": "red"}, False),
+    ({k: v for k, v in RING.items() if k != "sources"}, False),
+    ([1, 2], False),
+]
+
+
+@pytest.mark.parametrize(("data", "valid"), STRUCTURAL)
+def test_network_schema_and_loader_agree(tmp_path: Path, data: object, valid: bool) -> None:
+    import jsonschema
+
+    from coal.network import network_from_mapping
+
+    schema = yaml.safe_load(
+        (Path(__file__).parents[1] / "src/coal/config/network.schema.yaml").read_text()
+    )
+    jsonschema.Draft202012Validator.check_schema(schema)
+    assert jsonschema.Draft202012Validator(schema).is_valid(data) is valid
+    if valid:
+        network_from_mapping(data)
+    else:
+        with pytest.raises(NetworkError):
+            network_from_mapping(data)
+
+
+def test_the_example_network_file_loads_and_runs() -> None:
+    net = load_network(Path(__file__).parents[1] / "config/networks/two_sources.yaml")
+    assert net.sources == (0, 5) and net.sinks == (4,)
+    r = simulate(load_config(overrides=FAST), "coo_b", network=net)
+    _mass_balance(r)
