@@ -35,7 +35,7 @@ LAB_LOCK_CMD = uv pip compile pyproject.toml --extra lab --constraint environmen
 # Extra `jupyter lab` options, e.g. LAB_ARGS="--no-browser --port=8899".
 LAB_ARGS ?=
 
-.PHONY: reproduce test bench lint lock setup lab lock-lab report test-slurm
+.PHONY: reproduce test bench lint lock setup lab lock-lab report test-slurm docs
 
 reproduce: $(READY)
 	$(BIN)/snakemake -j$(JOBS)
@@ -68,6 +68,11 @@ REPORT_CONFIG ?=
 report: $(READY)
 	$(BIN)/snakemake --report results/report.html $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
 		-- $(REPORT_TARGETS)
+
+# The API reference from the numpydoc docstrings; any Sphinx warning fails the build.
+docs: $(READY)
+	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+	@echo "API reference: docs/_build/html/index.html"
 
 lint: $(READY)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts
