@@ -71,6 +71,7 @@ set-resources:
 #   table1_report: notebooks, checks and README, 1 SLURM job once the runs are in
 #   sweep:         5 chunks of the robustness sweep per SLURM job (~5 min on the
 #                  laptop preset)
+#   sweep_report:  the merge of the chunks and the analysis notebook, 1 SLURM job
 groups:
   sim: table1_runs
   seeds: table1_runs
@@ -81,6 +82,8 @@ groups:
   claims: table1_report
   readme: table1_report
   sweep_chunk: sweep
+  sweep_merge: sweep_report
+  robustness_analysis: sweep_report
 group-components:
   table1_runs: 5
   table1_report: 4

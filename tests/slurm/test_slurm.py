@@ -58,12 +58,15 @@ SLURM = [
     "2",
 ]
 
-_ROBUSTNESS = "robustness.smk" in (REPO / "Snakefile").read_text()
+_ROBUSTNESS = bool(
+    re.search(r'^include: "workflow/rules/robustness.smk"', (REPO / "Snakefile").read_text(), re.M)
+)
 #: name -> snakemake targets and config. The sweep (issue 10) joins once the
-#: Snakefile includes its rules.
+#: Snakefile includes its rules; chunks of 2 points make its 8 points 4 chunks,
+#: so that chunks are grouped into one SLURM job as a big preset's are.
 PIPELINES = {
     "table1": [],
-    "robustness_smoke": ["robustness", "--config", "sweep=smoke"],
+    "robustness_smoke": ["robustness", "--config", "sweep=smoke", "sweep_chunk_size=2"],
 }
 PIPELINE_PARAMS = [
     pytest.param("table1"),
@@ -195,6 +198,11 @@ def _listed_outputs(out: str) -> set[str]:
     return {
         f.strip() for line in re.findall(r"^\s*output: (.+)$", out, re.M) for f in line.split(",")
     }
+
+
+def _listed_jobs(out: str) -> set[str]:
+    """The ``output:`` lines of a Snakemake log: one per job (repeats collapse)."""
+    return {line.strip() for line in re.findall(r"^\s*output: (.+)$", out, re.M)}
 
 
 def _run_id(log: Path) -> str | None:
@@ -330,13 +338,16 @@ def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
     out = log.read_text()
     assert proc.returncode != 0, "a run with a cancelled job claims success"
     assert _states(run_id)[victim] == "CANCELLED"
-    assert f"SLURM-job '{victim}' failed, SLURM status is: 'CANCELLED'" in out, out[-4000:]
+    # The victim is a group job. Snakemake 9 reports a failed group as "Error in
+    # group NAME" with the job's SLURM log (it drops the plugin's message naming
+    # the SLURM state); that log carries slurmstepd's CANCELLED line.
+    slurm_log = _submitted(out)[victim]
+    reported = rf"Error in group \w+\n(?:.*\n)*?\s+log: {re.escape(slurm_log)}"
+    assert re.search(reported, out), out[-4000:]
+    assert f"*** JOB {victim} ON" in Path(slurm_log).read_text()
+    assert "CANCELLED" in Path(slurm_log).read_text()
     rerun, _ = _snakemake(root, *SLURM, check=True)
-    assert _submitted(rerun.stdout), "the rerun submitted nothing"
     differences = _differences(expected, _digests(root))
-    assert not differences, differences
-    dry, _ = _snakemake(root, "-n", *SLURM)
-    assert _planned_jobs(dry.stdout) == {}
     _record(
         "fault.scancel",
         {
@@ -344,8 +355,13 @@ def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
             "first_run_slurm_jobs": len(_submitted(out)),
             "rerun_slurm_jobs": len(_submitted(rerun.stdout)),
             "rerun_jobs": _planned_jobs(rerun.stdout),
+            "differences": differences,
         },
     )
+    assert _submitted(rerun.stdout), "the rerun submitted nothing"
+    assert not differences, differences
+    dry, _ = _snakemake(root, "-n", *SLURM)
+    assert _planned_jobs(dry.stdout) == {}
 
 
 def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
@@ -368,7 +384,9 @@ def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
     proc.wait(timeout=60)
     logs = _submitted(log.read_text())
     done = [j for j, s in states.items() if s == "COMPLETED"]
-    finished = set().union(*(_listed_outputs(Path(logs[j]).read_text()) for j in done))
+    # One `output:` line per Snakemake job (the job step's own Snakemake repeats it).
+    finished_jobs = set().union(*(_listed_jobs(Path(logs[j]).read_text()) for j in done))
+    finished = {f.strip() for line in finished_jobs for f in line.split(",")}
     assert finished, "the finished SLURM jobs list no outputs"
     # Its jobs outlive Snakemake; the documented recovery cancels them by run ID.
     orphans = [j for j, s in _states(run_id).items() if s in {"RUNNING", "PENDING"}]
@@ -383,24 +401,26 @@ def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
     _snakemake(root, "--unlock", check=True)
     rerun, _ = _snakemake(root, *SLURM, check=True)
     rebuilt = _listed_outputs(rerun.stdout)
-    assert rebuilt, "the rerun rebuilt nothing"
-    assert not rebuilt & finished, sorted(rebuilt & finished)
-    differences = _differences(expected, _digests(root))
-    assert not differences, differences
     total = sum(n for rule, n in _planned_jobs(log.read_text()).items() if rule != "all")
     rerun_jobs = sum(n for rule, n in _planned_jobs(rerun.stdout).items() if rule != "all")
+    differences = _differences(expected, _digests(root))
     _record(
         "fault.sigkill",
         {
             "snakemake_jobs": total,
             "slurm_jobs_completed_at_kill": len(done),
             "slurm_jobs_cancelled_after_kill": len(orphans),
-            "jobs_finished_before_kill": len(finished),
+            "jobs_finished_at_kill": len(finished_jobs),
             "jobs_not_resubmitted": total - rerun_jobs,
             "jobs_rerun": rerun_jobs,
             "rerun_slurm_jobs": len(_submitted(rerun.stdout)),
+            "differences": differences,
         },
     )
+    assert rebuilt, "the rerun rebuilt nothing"
+    assert not rebuilt & finished, sorted(rebuilt & finished)
+    assert total - rerun_jobs >= len(finished_jobs), (total, rerun_jobs, sorted(finished_jobs))
+    assert not differences, differences
 
 
 SLEEPER = """\
