@@ -300,9 +300,13 @@ class Space:
             self._cache["points"] = out
         return [dict(p) for p in self._cache["points"]]
 
+    def base_config(self) -> Config:
+        """Return the configuration that every point's overrides apply to (the defaults)."""
+        return Config(**self._base)
+
     def configs(self) -> list[Config]:
-        """Every point as a validated :class:`~coal.config.Config`, in canonical order."""
-        base = Config(**self._base)
+        """Return every point as a validated :class:`~coal.config.Config`, in canonical order."""
+        base = self.base_config()
         return [base.replace(**p) for p in self.points()]
 
     def n_points(self) -> int:

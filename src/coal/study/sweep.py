@@ -108,22 +108,19 @@ _NOT_READ_BY_CEN_DEC = frozenset(
 
 
 # ---------------------------------------------------------------- claim margins
-# ADAPTER: until coal.study.claims provides `claim_margins(results, seed_summaries)
-# -> dict[int, float]` (the claims engineer's signed margins), the margin is the
-# verdict's sign only: +1.0 if the claim holds, -1.0 if not. As soon as the function
-# exists it is used, with no change here; then delete the fallback.
+
+
 def claim_margins(
     results: Mapping[str, SimulationResult], seed_summaries: Mapping[str, dict[str, Any]]
 ) -> dict[int, float]:
-    """Signed margin of each claim of Sec. V (positive when it holds), keyed by claim id."""
-    from coal.study import claims
+    """Return the signed margin of each claim of Sec. V (positive when it holds), keyed by claim id.
 
-    margins = getattr(claims, "claim_margins", None)
-    if margins is not None:
-        return {int(k): float(v) for k, v in margins(results, seed_summaries).items()}
-    return {  # ADAPTER fallback: sign only
-        c.id: 1.0 if c.passed else -1.0 for c in claims.evaluate_claims(results, seed_summaries)
-    }
+    The claims' own margins (:func:`coal.study.claims.claim_margins`), so that
+    the default point's margins are those of ``results/claims.json``.
+    """
+    from coal.study.claims import claim_margins as margins
+
+    return {int(k): float(v) for k, v in margins(results, seed_summaries).items()}
 
 
 # ---------------------------------------------------------------- formatting
@@ -403,7 +400,7 @@ def run_sweep(
     """Evaluate the space's points ``indices`` (default: all) in one batch; rows in index order."""
     points = space.points()
     chosen = range(len(points)) if indices is None else list(indices)
-    base = Config(**space._base)
+    base = space.base_config()
     configs = {i: base.replace(**points[i]) for i in chosen}
     return run_points(configs, Batch(space.references, space.pairing_seeds), progress)
 
