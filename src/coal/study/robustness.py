@@ -843,10 +843,10 @@ def _split_words(s: Split) -> str:
             f"(n = {w['n_at_or_below']}) and on {_pct(w['holds_above'])} above (n = {w['n_above']})"
         )
     parts = [
-        f"{s.parameter} = {_level_name(lv)}: {_pct(v['holds'])} (n = {v['n']})"
+        f"{_pct(v['holds'])} of the points with {s.parameter} = {_level_name(lv)} (n = {v['n']})"
         for lv, v in w.items()
     ]
-    return "it holds on " + "; ".join(parts)
+    return "it holds on " + ", on ".join(parts)
 
 
 def verdicts(
@@ -883,7 +883,7 @@ def verdicts(
             basis, frac, mask = "whole space", claim_fraction(points, claim), everywhere
         category = _category(frac)
         ranking = sens[claim].ranking() if sens is not None and claim in sens else []
-        driver = ranking[0] if ranking else None
+        driver = ranking[0] if ranking and ranking[0][1] > 0 else None  # 0: margin constant
         splits = [s for p in parameters if (s := split(points, claim, mask, p)) is not None]
         significant = [s for s in splits if s.p_value <= ALPHA]
         best = max(significant, key=lambda s: (s.statistic, -s.p_value), default=None)
@@ -991,9 +991,10 @@ def pinning_text(
             if closest is None
             else f" The closest point (point {closest[0]}) misses by {100 * closest[1]:.2g} %."
         )
+        many = "No point reproduces" if n_set == 0 else f"Only {n_set} point(s) reproduce"
         return (
-            f"Only {n_set} point(s) reproduce Table I within {100 * RELATIVE_TOL:g} %: too few "
-            f"(fewer than {MIN_SET_SIZE}) to tell which parameters Table I pins down.{near}"
+            f"{many} Table I within {100 * RELATIVE_TOL:g} %: too few (fewer than "
+            f"{MIN_SET_SIZE}) to tell which parameters Table I pins down.{near}"
         )
     groups = {
         verdict: [p.parameter for p in pins if p.verdict == verdict]
@@ -1213,7 +1214,10 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
             "|---|---|---:|",
         ]
         for out, x in sens.items():
-            top = ", ".join(f"`{p}` ({v:.3g})" for p, v in x["ranking"][:3]) or x["note"]
+            moved = [(p, v) for p, v in x["ranking"] if v > 0]
+            top = ", ".join(f"`{p}` ({v:.3g})" for p, v in moved[:3]) or (
+                x["note"] or "none: the output does not move"
+            )
             lines.append(f"| `{out}` | {top} | {x['n_dropped']} |")
     lines += ["", "**The verdict.**", ""]
     lines += [f"- {t}" for t in [*s["findings"], *s["verdict"]]]
