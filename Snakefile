@@ -23,6 +23,8 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/notebooks.smk"
 include: "workflow/rules/check.smk"
+include: "workflow/rules/tutorial.smk"
+include: "workflow/rules/robustness.smk"
 include: "workflow/rules/robustness_analysis.smk"
 
 
@@ -40,6 +42,8 @@ rule all:
         "results/notebooks/table1.html",
         "results/notebooks/fig_states.html",
         "results/notebooks/fig_coalitions.html",
+        # the tutorial on a network that is not the grid
+        **CUSTOM_NETWORK,
         # The check's and the claims' Markdown reports are logs of their rules, so that they
         # survive the failure they explain; report() reads only inputs and outputs, so they
         # enter the report page here.

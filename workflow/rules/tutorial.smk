@@ -1,0 +1,37 @@
+# The tutorial: coal on a network that is not the paper's grid (two sources, a
+# side branch), executed like the other notebooks and part of the default target.
+
+CUSTOM_NETWORK_FILE = "config/networks/two_sources.yaml"
+CUSTOM_NETWORK = {
+    "json": "results/custom_network.json",
+    "states_png": "figures/custom_network_states.png",
+    "states_pdf": "figures/custom_network_states.pdf",
+    "coalitions_png": "figures/custom_network_coalitions.png",
+    "coalitions_pdf": "figures/custom_network_coalitions.pdf",
+    "html": "results/notebooks/custom_network.html",
+}
+
+
+rule custom_network:
+    """Tutorial: CEN, DEC, COO on a two-source network (notebooks/custom_network.ipynb)."""
+    input:
+        notebook="notebooks/custom_network.ipynb",
+        network=CUSTOM_NETWORK_FILE,
+        sources=notebook_sources("notebooks/custom_network.ipynb"),
+        renderer=RENDERER,
+    output:
+        **CUSTOM_NETWORK,
+    log:
+        notebook="results/notebooks/custom_network.ipynb",
+        stderr="results/logs/custom_network.log",
+    params:
+        parameters=papermill_args(
+            network=CUSTOM_NETWORK_FILE,
+            out_json=CUSTOM_NETWORK["json"],
+            out_states_png=CUSTOM_NETWORK["states_png"],
+            out_states_pdf=CUSTOM_NETWORK["states_pdf"],
+            out_coalitions_png=CUSTOM_NETWORK["coalitions_png"],
+            out_coalitions_pdf=CUSTOM_NETWORK["coalitions_pdf"],
+        ),
+    shell:
+        NOTEBOOK_SHELL
