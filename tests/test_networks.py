@@ -349,3 +349,14 @@ def test_the_example_network_file_loads_and_runs() -> None:
     assert net.sources == (0, 5) and net.sinks == (4,)
     r = simulate(load_config(overrides=FAST), "coo_b", network=net)
     _mass_balance(r)
+
+
+def test_a_format_1_result_still_loads_onto_the_grid() -> None:
+    config = load_config(overrides={**FAST, "grid_size": 3})
+    r = simulate(config, "coo_b")
+    d = r.to_dict()
+    d["format_version"] = 1
+    del d["network"]
+    old = SimulationResult.from_dict(d)
+    assert old.network == r.network == grid_network(3, 1.0, None, config.source_max)
+    np.testing.assert_array_equal(old.states, r.states)
