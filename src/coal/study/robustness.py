@@ -1255,26 +1255,36 @@ def plot_consistent_set(
     y: str = "coalition_lifetime",
     by: str = "pairing",
 ) -> Figure:
-    """Where the consistent set lies in the space.
+    """Where the space comes close to Table I, and where the consistent set lies.
 
     Top: heat maps of ``x`` × ``y``, one per level of ``by``; a cell's colour is
-    the share of the design's points there that reproduce Table I within 1 %,
-    its text the number within 1 % / at the printed precision, and in total.
-    Bottom: every varying parameter's points (grey) and the 1 % set's (colour)
-    on the parameter's rank scale (levels in order, equally spaced: the scale
-    on which the KS distance is measured), with the pinning distance and verdict.
+    the smallest ``max_abs_err`` (the largest relative miss of the four Table I
+    entries) among the design's points there, on a log scale, so the figure is
+    informative even when few points reproduce Table I; its text is the number
+    within 1 % / at the printed precision, and in total.
+    Bottom: every varying parameter's points on the parameter's rank scale
+    (levels in order, equally spaced: the scale on which the KS distance is
+    measured), coloured by the same miss; the 1 % set is ringed in black, the
+    printed-precision set in red; above, the pinning distance and verdict.
     """
+    from matplotlib.colors import LogNorm
+
     xs, ys = points[x].astype(float), points[y].astype(float)
     groups = sorted(set(points[by].tolist()), key=str)
     xl, yl = np.unique(xs), np.unique(ys)
     one, printed = masks["within_1pct"], masks["printed"]
-    fig = plt.figure(figsize=(max(4.2 * len(groups) + 1.0, 9.0), 7.6))
+    miss = np.where(points.ok, points.numeric("max_abs_err"), np.nan)
+    finite = miss[np.isfinite(miss) & (miss > 0)]
+    low = min(float(finite.min()) if finite.size else 1e-3, RELATIVE_TOL / 10)
+    high = max(float(finite.max()) if finite.size else 1.0, RELATIVE_TOL * 10)
+    norm = LogNorm(vmin=low, vmax=high)
+    cmap = "viridis_r"
+    fig = plt.figure(figsize=(max(4.2 * len(groups) + 1.2, 9.0), 7.6))
     grid = fig.add_gridspec(2, len(groups), height_ratios=[1.0, 0.9], hspace=0.55)
-    image = None
     top = [fig.add_subplot(grid[0, k]) for k in range(len(groups))]
     for ax, g in zip(top, groups, strict=True):
         in_g = points[by] == g
-        share = np.full((yl.size, xl.size), np.nan)
+        best = np.full((yl.size, xl.size), np.nan)
         for i, yv in enumerate(yl):
             for j, xv in enumerate(xl):
                 cell = in_g & (xs == xv) & (ys == yv)
@@ -1282,29 +1292,31 @@ def plot_consistent_set(
                 if not n:
                     continue
                 n1, n2 = int((cell & one).sum()), int((cell & printed).sum())
-                share[i, j] = n1 / n
-                colour = "black" if n1 / n > 0.5 else "white"
-                ax.text(j, i, f"{n1}/{n2}\n{n}", ha="center", va="center", fontsize=6, color=colour)
-        image = ax.imshow(share, origin="lower", cmap="viridis", vmin=0, vmax=1, aspect="auto")
+                m = miss[cell]
+                if np.isfinite(m).any():
+                    best[i, j] = max(float(np.nanmin(m)), low)
+                ax.text(j, i, f"{n1}/{n2}\n{n}", ha="center", va="center", fontsize=6, color="w")
+        ax.imshow(best, origin="lower", cmap=cmap, norm=norm, aspect="auto")
         ax.set_xticks(range(xl.size), [_fmt_level(v) for v in xl], fontsize=7)
         ax.set_yticks(range(yl.size), [_fmt_level(v) for v in yl], fontsize=7)
         ax.set_xlabel(x, fontsize=8)
         ax.set_ylabel(y, fontsize=8)
         ax.set_title(f"{by} = {_level_name(g)}  (n = {int(in_g.sum())})", fontsize=8)
-    if image is not None:
-        fig.colorbar(image, ax=top, label="share within 1 %", shrink=0.9)
     ax = fig.add_subplot(grid[1, :])
     pins = summary["pinning"]["within_1pct"]
     rng = np.random.default_rng(SEED)  # deterministic jitter
+    image = None
     for k, pin in enumerate(pins):
         codes, levels = _codes(points[pin["parameter"]])
         pos = codes / max(len(levels) - 1, 1)
-        jitter = rng.uniform(-0.18, 0.18, size=pos.size)
-        ax.scatter(k + jitter[~one], pos[~one], s=5, color="0.75", lw=0)
-        ax.scatter(k + jitter[one], pos[one], s=9, color="tab:blue", lw=0)
-        ax.scatter(
-            k + jitter[printed], pos[printed], s=14, facecolor="none", edgecolor="tab:red", lw=0.7
+        px = k + rng.uniform(-0.2, 0.2, size=pos.size)
+        nan = ~np.isfinite(miss)
+        ax.scatter(px[nan], pos[nan], s=6, marker="x", color="0.6", lw=0.6)
+        image = ax.scatter(
+            px[~nan], pos[~nan], c=np.maximum(miss[~nan], low), s=7, cmap=cmap, norm=norm, lw=0
         )
+        ax.scatter(px[one], pos[one], s=22, facecolor="none", edgecolor="black", lw=0.7)
+        ax.scatter(px[printed], pos[printed], s=40, facecolor="none", edgecolor="tab:red", lw=0.8)
         stat = "" if pin["statistic"] is None else f"{pin['statistic']:.2f}\n"
         ax.text(k, 1.08, f"{stat}{pin['verdict']}", ha="center", va="bottom", fontsize=6)
     ax.set_xticks(
@@ -1314,13 +1326,18 @@ def plot_consistent_set(
     ax.set_ylim(-0.08, 1.3)
     ax.set_xlim(-0.6, len(pins) - 0.4)
     ax.set_title(
-        "Each parameter, all points (grey), within 1 % (blue), at printed precision (red ring); "
-        "KS/TV distance and verdict above",
-        fontsize=8,
+        "Each parameter's points, coloured by their miss (failed runs: x); ringed: within 1 % "
+        "(black), at printed precision (red); above: KS/TV distance and Table I's verdict",
+        fontsize=7,
     )
+    if image is not None:
+        bar = fig.colorbar(image, ax=[*top, ax], shrink=0.6, pad=0.02)
+        bar.set_label("largest relative miss of a Table I entry (max |err|)", fontsize=7)
+        bar.ax.axhline(RELATIVE_TOL, color="black", lw=1)
     fig.suptitle(
         f"Consistent set: {int(one.sum())} of {len(points)} points within 1 % of Table I, "
-        f"{int(printed.sum())} at printed precision (cell text: 1 %/printed, total)",
+        f"{int(printed.sum())} at printed precision (cell text: 1 %/printed, total; "
+        "colour: the cell's smallest miss)",
         fontsize=9,
     )
     return fig
