@@ -305,6 +305,42 @@ def test_designs_without_sensitivity_give_none() -> None:
         rb.sensitivity("morris", PROBLEM, x[:, :2], _points_for(_linear(x)))
 
 
+def _laptop_rows() -> tuple[Any, list[dict[str, Any]]]:
+    """The laptop preset's design, with outputs made up from its unit coordinates."""
+    from coal.study.space import load_space
+
+    space = load_space(REPO / "config" / "sweep" / "laptop.yaml")
+    u = space.unit_design()
+    col = {n: u[:, i] for i, n in enumerate(space.varying)}
+    rows = []
+    for i, p in enumerate(space.points()):
+        r = _row(i)
+        r.update({k: ("" if v is None else v) for k, v in p.items()})
+        r["err_coo_a"] = 0.05 * col["coalition_lifetime"][i]  # lifetime drives COO(a)
+        r["claim_5"] = 0.5 - col["steps"][i]  # steps decides claim 5
+        rows.append(r)
+    return space, rows
+
+
+def test_analyse_the_laptop_design() -> None:
+    space, rows = _laptop_rows()
+    summary = rb.analyse(space, rb.Points.from_rows(rows), REFS)
+    assert summary["method"] == "morris" and summary["n_points"] == len(rows)
+    assert summary["sensitivity"]["err_coo_a"]["ranking"][0][0] == "coalition_lifetime"
+    assert summary["sensitivity"]["claim_5"]["ranking"][0][0] == "steps"
+    five = {v["claim"]: v for v in summary["verdicts"]}["claim_5"]
+    assert five["split"]["parameter"] == "steps"
+
+
+def test_analyse_refuses_rows_out_of_design_order() -> None:
+    space, rows = _laptop_rows()
+    rows[0], rows[1] = {**rows[1], "point": 0}, {**rows[0], "point": 1}
+    with pytest.raises(ValueError, match=r"points\.csv row 0: "):
+        rb.analyse(space, rb.Points.from_rows(rows), REFS)
+    with pytest.raises(ValueError, match=r"points\.csv has 3 rows"):
+        rb.analyse(space, rb.Points.from_rows(rows[:3]), REFS)
+
+
 # ---------------------------------------------------------------- the summary files
 
 
