@@ -462,7 +462,9 @@ class Split:
         The config key.
     statistic, p_value
         KS/TV distance between the parameter's distribution among the holding
-        and the failing points, and its permutation p-value.
+        and the failing points, and its permutation p-value. The permutation
+        test treats the points as exchangeable; on a Morris design (points of
+        one trajectory are neighbours) it is a guide, not an exact level.
     where
         Ordered: ``{"threshold": t, "holds_at_or_below": f1, "holds_above": f2,
         "n_at_or_below": n1, "n_above": n2}`` at the threshold of the largest KS
