@@ -1208,18 +1208,23 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
         index = "Morris mu*" if first["method"] == "morris" else "Sobol total index ST"
         groups = "trajectories" if first["method"] == "morris" else "samples"
         lines += [
-            f"The three most influential parameters of each output by {index}"
-            f" ({first['n_groups']} {groups}; "
+            f"The three most influential parameters of each output by {index}, "
+            f"± the half-width of SALib's 95 % bootstrap interval ({first['n_groups']} {groups}; "
             "groups with a failed point dropped):",
             "",
             "| Output | Most influential | Dropped |",
             "|---|---|---:|",
         ]
+        conf_key = "mu_star_conf" if first["method"] == "morris" else "ST_conf"
         for out, x in sens.items():
             moved = [(p, v) for p, v in x["ranking"] if v > 0]
-            top = ", ".join(f"`{p}` ({v:.3g})" for p, v in moved[:3]) or (
-                x["note"] or "none: the output does not move"
-            )
+            conf = dict(zip(x["parameters"], x["indices"].get(conf_key, []), strict=False))
+            top = ", ".join(
+                f"`{p}` ({v:.3g} ± {conf[p]:.2g})"
+                if conf.get(p) is not None
+                else f"`{p}` ({v:.3g})"
+                for p, v in moved[:3]
+            ) or (x["note"] or "none: the output does not move")
             lines.append(f"| `{out}` | {top} | {x['n_dropped']} |")
     lines += ["", "**The verdict.**", ""]
     lines += [f"- {t}" for t in [*s["findings"], *s["verdict"]]]
