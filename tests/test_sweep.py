@@ -338,3 +338,21 @@ def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> N
     for name, mtime in done.items():  # finished chunks were not run again
         assert (smoke_repo / CHUNKS / name).stat().st_mtime_ns == mtime, name
     assert len(list((smoke_repo / CHUNKS).glob("*[0-9].csv"))) == 4
+
+
+@pytest.mark.slow
+def test_the_workflow_refuses_a_bad_space_before_any_job(smoke_repo: Path) -> None:
+    from test_workflow import _snakemake
+
+    bad = smoke_repo / "config/sweep/bad.yaml"
+    bad.write_text("method: grid\nsamples: 1\nparameters:\n  horizn: [10, 12]\n")
+    try:
+        proc = _snakemake(smoke_repo, "-j1", "--", "results/robustness/bad/points.csv")
+        out = proc.stdout + proc.stderr
+        assert proc.returncode != 0
+        assert "parameters.horizn" in out and "allowed" in out
+        assert not (smoke_repo / "results/robustness/bad").exists()
+        proc = _snakemake(smoke_repo, "-n", "--config", "sweep=nosuch")
+        assert proc.returncode != 0 and "sweep = 'nosuch'" in proc.stdout + proc.stderr
+    finally:
+        bad.unlink()
