@@ -207,6 +207,7 @@ def test_timings_are_kept_apart_from_the_results(tmp_path: Path) -> None:
     first = out.read_bytes()
     assert [r["runtime_s"] for r in read_rows(out)] == ["", ""]
     assert [float(r["runtime_s"]) > 0 for r in _rows(timings)] == [True, True]
+    assert [float(r["cpu_s"]) > 0 for r in _rows(timings)] == [True, True]
     assert coal_main([*args, "--timings", str(timings)]) == 0
     assert out.read_bytes() == first  # byte-identical reruns
     assert coal_main(args) == 0

@@ -21,8 +21,9 @@ design's order, with the columns :data:`COLUMNS`:
 * ``status``: ``ok``, or the reason the point failed (a ``SolverError``
   keeps its row, with NaN where nothing could be computed);
 * ``runtime_s``: the point's wall time in the batch. With ``--timings FILE``
-  it goes to that file instead and the column is left empty, so that the
-  results file is byte-identical from run to run (the workflow does this).
+  it goes to that file instead (with the point's CPU seconds, ``cpu_s``) and
+  the column is left empty, so that the results file is byte-identical from
+  run to run (the workflow does this).
 
 Floats are written with 12 significant digits, which absorbs cross-machine
 rounding of the last bits, so the CSV is byte-stable.
@@ -62,6 +63,7 @@ __all__ = [
     "COLUMNS",
     "CONFIG_KEYS",
     "DIGITS",
+    "TIMING_COLUMNS",
     "Batch",
     "claim_margins",
     "evaluate_point",
@@ -97,6 +99,8 @@ COLUMNS: tuple[str, ...] = (
     "status",
     "runtime_s",
 )
+#: Columns of a timings file (``--timings``): wall and CPU seconds of each point in its batch.
+TIMING_COLUMNS: tuple[str, ...] = ("point", "runtime_s", "cpu_s")
 #: Solutions a bank keeps across runs (same player, bit-identical state: no re-solve). CIR
 #: after COO, and runs that differ only in lifetime or pairing, revisit COO's states.
 SOLUTION_CACHE = 20_000
@@ -345,9 +349,10 @@ def run_points(
     rows: dict[int, dict[str, Any]] = {}
     for indices in groups.values():
         for i in indices:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             row = {"point": i, **evaluate_point(configs[i], batch)}
             row["runtime_s"] = time.perf_counter() - t0
+            row["cpu_s"] = time.process_time() - c0  # timings file only: for core-hour estimates
             rows[i] = row
             if progress is not None:
                 progress(i)
@@ -419,7 +424,7 @@ def write_rows(
 ) -> None:
     """Write the rows as CSV, atomically; with ``timings``, ``runtime_s`` goes there instead."""
     if timings is not None:
-        atomic_write_text(timings, _csv_text(rows, ("point", "runtime_s")))
+        atomic_write_text(timings, _csv_text(rows, TIMING_COLUMNS))
         rows = [{**r, "runtime_s": None} for r in rows]
     atomic_write_text(out, _csv_text(rows, COLUMNS))
 
@@ -465,7 +470,7 @@ def merge_chunks(
             with Path(t).open(newline="") as fh:
                 t_rows += list(csv.DictReader(fh))
         t_rows.sort(key=lambda r: int(r["point"]))
-        atomic_write_text(timings_out, _csv_text(t_rows, ("point", "runtime_s")))
+        atomic_write_text(timings_out, _csv_text(t_rows, TIMING_COLUMNS))
     atomic_write_text(out, _csv_text(rows, COLUMNS))
 
 
