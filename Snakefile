@@ -2,7 +2,8 @@
 # bottom-up approach" (ACC 2015, doi:10.1109/ACC.2015.7171966).
 #
 #   snakemake -j2                         # everything: Table I, Fig. 1, Fig. 2, checks
-#   snakemake -j2 --config horizon=12     # change an experiment parameter
+#   snakemake -j2 --config horizon=12     # an experiment: writes experiments/<hash>/ only
+#   snakemake -j2 --config horizon=12 experiment=h12   # ... named: experiments/h12/
 #   snakemake -j1 calibration             # the calibration notebook (not in the default target)
 #
 # Experiment parameters: src/coal/config/defaults.yaml (shared with `coal run`);
@@ -31,25 +32,28 @@ include: "workflow/rules/robustness_analysis.smk"
 rule all:
     default_target: True
     input:
-        "results/check.json",
-        "results/claims.json",
-        "results/readme_table1.md",
-        "results/table1.json",
-        "figures/states.png",
-        "figures/states.pdf",
-        "figures/coalitions.png",
-        "figures/coalitions.pdf",
-        "results/notebooks/table1.html",
-        "results/notebooks/fig_states.html",
-        "results/notebooks/fig_coalitions.html",
+        out("results/config.json"),
+        out("results/check.json"),
+        out("results/claims.json"),
+        out("results/table1.json"),
+        out("figures/states.png"),
+        out("figures/states.pdf"),
+        out("figures/coalitions.png"),
+        out("figures/coalitions.pdf"),
+        out("results/notebooks/table1.html"),
+        out("results/notebooks/fig_states.html"),
+        out("results/notebooks/fig_coalitions.html"),
+        # The README shows the reference only; the tutorial does not depend on the
+        # configuration, so an experiment does not rebuild it.
+        ["results/readme_table1.md"] if IS_REFERENCE else [],
         # the tutorial on a network that is not the grid
-        **CUSTOM_NETWORK,
+        **(CUSTOM_NETWORK if IS_REFERENCE else {}),
         # The check's and the claims' Markdown reports are logs of their rules, so that they
         # survive the failure they explain; report() reads only inputs and outputs, so they
         # enter the report page here.
         check_md=report(
-            "results/check.md", caption="workflow/report/check.rst", category="Checks"
+            out("results/check.md"), caption="workflow/report/check.rst", category="Checks"
         ),
         claims_md=report(
-            "results/claims.md", caption="workflow/report/claims.rst", category="Checks"
+            out("results/claims.md"), caption="workflow/report/claims.rst", category="Checks"
         ),

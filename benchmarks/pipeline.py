@@ -1,11 +1,12 @@
 """Wall time of the Snakemake workflow by rule, from its ``benchmark:`` TSV files.
 
-Every rule of the workflow writes ``results/benchmarks/rules/<name>.tsv`` through
-Snakemake's ``benchmark:`` directive. A file is attributed to its rule by matching
-it against the ``benchmark:`` patterns declared in ``workflow/rules/*.smk``. The
-whole run's wall time under ``-j2`` is not the sum of the rules (two run at once);
-it is read from ``results/benchmarks/snakemake_wall.json`` when the workflow
-records it (``{"wall_s": ...}``) and is otherwise reported as not measured.
+Every rule of the workflow writes ``results/logs/benchmarks/<name>.tsv`` (a log,
+not committed) through Snakemake's ``benchmark:`` directive. A file is attributed
+to its rule by matching it against the ``benchmark:`` patterns declared in
+``workflow/rules/*.smk``. The whole run's wall time under ``-j2`` is not the sum of
+the rules (two run at once);
+it is read from ``benchmarks/results/snakemake_wall.json`` (one measurement, recorded
+by hand) (``{"wall_s": ...}``) and is otherwise reported as not measured.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-RULE = re.compile(r"^rule\s+(\w+)\s*:", re.M)
-BENCH = re.compile(r"benchmark:\s*\n\s*['\"]([^'\"]+)['\"]")
+RULE = re.compile(r"^\s*rule\s+(\w+)\s*:", re.M)  # also rules under an `if`
+# the path as a literal, or through common.smk's out("...")
+BENCH = re.compile(r"benchmark:\s*\n\s*(?:out\()?['\"]([^'\"]+)['\"]")
 
 
 def rule_patterns(root: Path) -> list[tuple[str, re.Pattern[str]]]:
@@ -39,7 +41,7 @@ def rule_patterns(root: Path) -> list[tuple[str, re.Pattern[str]]]:
 
 def by_rule(root: Path) -> dict[str, Any]:
     """Per-rule job count, summed and largest wall time and peak RSS; or ``measured: False``."""
-    folder = root / "results" / "benchmarks" / "rules"
+    folder = root / "results" / "logs" / "benchmarks"
     files = sorted(folder.glob("*.tsv")) if folder.is_dir() else []
     if not files:
         return {
@@ -64,7 +66,7 @@ def by_rule(root: Path) -> dict[str, Any]:
         entry["total_s"] += sum(s) / len(s)
         entry["max_s"] = max(entry["max_s"], max(s))
         entry["max_rss_mib"] = max([entry["max_rss_mib"], *rss])
-    wall_file = root / "results" / "benchmarks" / "snakemake_wall.json"
+    wall_file = root / "benchmarks" / "results" / "snakemake_wall.json"
     wall = json.loads(wall_file.read_text()).get("wall_s") if wall_file.exists() else None
     return {
         "measured": True,

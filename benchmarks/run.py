@@ -1,7 +1,9 @@
 """coal's benchmark suite (issue 5): ``make bench``, or ``python benchmarks/run.py [--quick]``.
 
-It writes ``results/benchmarks.json`` (every figure), ``results/benchmarks.md``
-(the report) and ``figures/benchmarks_scaling.png``. The sections:
+It writes ``benchmarks/results/benchmarks.json`` (every figure),
+``benchmarks/results/benchmarks.md`` (the report) and
+``benchmarks/results/benchmarks_scaling.png``: timings of one machine, kept apart
+from the workflow's results and regenerated only by ``make bench``. The sections:
 
 1. per-solve time of a player MPC against Clarabel called directly on the same QP;
 2. cvxpy compilations and QP solves per simulation against the minimum needed;
@@ -44,6 +46,8 @@ import solves
 import sweep_cost
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Where the reports go: with the benchmarks, not with the workflow's results.
+OUT = ROOT / "benchmarks" / "results"
 
 #: Targets of issue 5.
 RATIO_TARGET = 1.2
@@ -109,8 +113,8 @@ def machine() -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small smoke run of every section")
-    parser.add_argument("--out", type=Path, default=ROOT / "results", help="results folder")
-    parser.add_argument("--figures", type=Path, default=ROOT / "figures", help="figures folder")
+    parser.add_argument("--out", type=Path, default=OUT, help="report folder")
+    parser.add_argument("--figures", type=Path, default=OUT, help="plot folder")
     args = parser.parse_args(argv)
     plan = QUICK if args.quick else FULL
     config = load_config()
@@ -285,7 +289,7 @@ def markdown(r: dict[str, Any]) -> str:
         "measured in the same run, interleaved). Python "
         f"{m['python']}, Clarabel {m['clarabel']}, cvxpy {m['cvxpy']}. Total "
         f"{r['total_seconds']:.0f} s. Written by `benchmarks/run.py`; every figure is in "
-        "`results/benchmarks.json`.",
+        "`benchmarks/results/benchmarks.json`.",
         "",
         "## Targets (issue 5)",
         "",
@@ -366,7 +370,7 @@ def markdown(r: dict[str, Any]) -> str:
         "One run per grid and scheme, compilation included (so short runs on big grids",
         "overstate the per-step time). Steps per grid: "
         + ", ".join(f"G={g}: {s}" for g, s in r["plan"]["grid_steps"].items())
-        + ". Plot: `figures/benchmarks_scaling.png`.",
+        + ". Plot: `benchmarks/results/benchmarks_scaling.png`.",
         "",
         "| run | G | nodes | steps | wall [s] | time per step [s] | QPs per step "
         "| compilations | distinct players |",

@@ -102,7 +102,7 @@ def per_point(space_path: Path, start: int, stop: int, root: Path) -> dict[str, 
 
 
 def markdown(r: dict[str, Any]) -> list[str]:
-    """Report lines for results/benchmarks.md."""
+    """Report lines for benchmarks/results/benchmarks.md."""
     own = sum(r["process_per_point_s"]) / r["n_points"]
     sep = sum(r["separate_runs_s"]) / r["n_points"]
     return [

@@ -6,10 +6,10 @@ description: >
   refused before any job runs.
 type: object
 additionalProperties: false
-required: [pairing_seeds, n_snapshots, calibration_quick, sweep, sweep_chunk_size]
+required: [pairing_seeds, n_snapshots, calibration_quick, sweep, sweep_chunk_size, experiment, strict]
 properties:
   pairing_seeds:
-    description: "Random-pairing seeds behind the COO/CIR means of Table I (at least one, no repeats)."
+    description: "Random-pairing seeds behind the COO/CIR means of Table I when pairing is random (at least one, no repeats)."
     type: array
     items:
       type: integer
@@ -37,3 +37,12 @@ properties:
     type: integer
     minimum: 1
     default: 10
+  experiment:
+    description: "Name of an experiment: its outputs go to experiments/<name>/, never to the reference results/ and figures/. null: the reference if every value is the default, else experiments/<hash of the configuration>/."
+    type: [string, "null"]
+    pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+    default: null
+  strict:
+    description: "Make an experiment's reference check and claims fail the run, as the reference's always do (otherwise they are reports)."
+    type: boolean
+    default: false

@@ -3,9 +3,14 @@
 # loaded by the Snakefile as a second configfile. Any key of either file can be
 # overridden on the command line, e.g. `snakemake -j2 --config horizon=12`.
 # Allowed values: config/workflow.schema.yaml and src/coal/config/schema.yaml.
+#
+# These values and the packaged defaults are the reference: what results/, figures/ and
+# the README show. Any other value makes the run an experiment, written to
+# experiments/<name>/ (coal.study.experiment), and leaves the reference alone.
 
-# Table I reports, for COO and CIR, the mean over these random-pairing seeds
-# (the paper does not say how players were paired, so one run is one sample).
+# With `pairing: random`, Table I reports for COO and CIR the mean over these seeds
+# (the paper does not say how players were paired, so one run is one sample). With a
+# deterministic pairing (the default, `sequential`) only `seed` runs.
 pairing_seeds: [0, 1, 2, 3, 4]
 
 # Number of evenly spaced grid snapshots in figures/coalitions (the paper's Fig. 2).
@@ -24,3 +29,11 @@ sweep: laptop
 # sweep reruns only its unfinished chunks. 10 points is ~1 min of work, so a kill loses
 # little, and the 2 cores stay balanced.
 sweep_chunk_size: 10
+
+# Name the experiment directory experiments/<experiment>/ (null: a hash of the
+# configuration, or the reference when nothing differs). Not part of the configuration.
+experiment: null
+
+# An experiment's reference check and claims are reports; true makes them fail the run
+# as the reference's do. Not part of the configuration.
+strict: false

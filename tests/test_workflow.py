@@ -36,8 +36,10 @@ JUPYTER = Path(sys.prefix) / "share" / "jupyter"
 TIMEOUT = 1200
 
 #: A short experiment: enough to exercise every rule, far from the paper's numbers,
-#: so these runs target everything except the reference check and the claims.
-SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]"]
+#: so these runs target everything except the reference check and the claims. It is
+#: not the reference, so it writes under SMALL_OUT (coal.study.experiment).
+SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
+SMALL_OUT = "experiments/small"
 SMALL_TARGETS = ["table1", "fig_states", "fig_coalitions"]
 IGNORE = shutil.ignore_patterns(
     ".git",
@@ -119,7 +121,7 @@ def _interrupt(root: Path, sig: signal.Signals) -> None:
         start_new_session=True,
     )
     deadline = time.monotonic() + 600
-    while not list(root.glob("results/sim/*.json")):  # at least one job done, others running
+    while not list(root.glob(f"{SMALL_OUT}/results/sim/*.json")):  # one job done, others running
         assert proc.poll() is None, "the workflow ended before it could be interrupted"
         assert time.monotonic() < deadline, "no simulation finished within 600 s"
         time.sleep(0.2)
@@ -127,7 +129,7 @@ def _interrupt(root: Path, sig: signal.Signals) -> None:
     os.killpg(proc.pid, sig)
     proc.wait(timeout=300)
     assert proc.returncode != 0, "the interrupted run claims success"
-    assert not (root / "results/table1.json").exists()
+    assert not (root / SMALL_OUT / "results/table1.json").exists()
 
 
 # ---------------------------------------------------------------- fast unit tests
@@ -279,8 +281,9 @@ def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None
     # a changed parameter reruns the runs that use it, and what depends on them
     _snakemake(full_run, "--touch", "-j1", check=True)  # mark everything up to date again
     assert _planned_jobs(_snakemake(full_run, "-n")) == {}
+    # another value is an experiment: its own tree, built from scratch (and no readme)
     jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "n_snapshots=4"))
-    assert set(jobs) == {"fig_coalitions", "all"}
+    assert jobs["sim"] == 6 and jobs["seeds"] == 4 and "readme" not in jobs
     jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "horizon=12"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4
 
@@ -343,6 +346,9 @@ def test_invalid_config_fails_before_any_job(full_run: Path, override: str, name
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0
     assert "invalid configuration" in out and named in out, out[-3000:]
+    # one line, no schema dump
+    assert len([line for line in out.splitlines() if "invalid configuration" in line]) == 1
+    assert "additionalProperties" not in out and "$schema" not in out, out
     assert "rule sim" not in out and "Building DAG" not in out
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert _digests(full_run) == before
@@ -356,7 +362,7 @@ def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """A clean small run with one job at a time: the reference for the others."""
     root = _copy_repo(tmp_path_factory.mktemp("j1") / "repo")
     _snakemake(root, "-j1", *SMALL, "--", *SMALL_TARGETS, check=True)
-    digests = _digests(root)
+    digests = _digests(root / SMALL_OUT)
     assert "results/table1.json" in digests and "figures/coalitions.png" in digests
     return digests
 
@@ -365,7 +371,7 @@ def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 def test_j1_and_j2_give_byte_identical_results(small_clean: dict[str, str], tmp_path: Path) -> None:
     root = _copy_repo(tmp_path / "repo")
     _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
-    assert _digests(root) == small_clean
+    assert _digests(root / SMALL_OUT) == small_clean
 
 
 @pytest.mark.slow
@@ -379,7 +385,7 @@ def test_interrupted_run_then_rerun_equals_a_clean_run(
         # A hard kill leaves Snakemake's lock behind; the documented recovery.
         _snakemake(root, "--unlock", check=True)
     _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
-    assert _digests(root) == small_clean
+    assert _digests(root / SMALL_OUT) == small_clean
     assert _planned_jobs(_snakemake(root, "-n", *SMALL, "--", *SMALL_TARGETS)) == {}
 
 
@@ -403,15 +409,15 @@ def test_failing_notebook_keeps_its_executed_copy_and_no_artifact(
     nb_path.write_text(json.dumps(nb))
     proc = _snakemake(root, "-j2", *SMALL, "--", "fig_coalitions")
     assert proc.returncode != 0
-    executed = root / "results/notebooks/fig_coalitions.ipynb"
+    executed = root / SMALL_OUT / "results/notebooks/fig_coalitions.ipynb"
     assert "deliberate failure after the figure was saved" in executed.read_text()
     for artifact in (
         "figures/coalitions.png",
         "figures/coalitions.pdf",
         "results/notebooks/fig_coalitions.html",
     ):
-        assert not (root / artifact).exists(), artifact
-    assert not list((root / "figures").glob(".*.tmp"))
+        assert not (root / SMALL_OUT / artifact).exists(), artifact
+    assert not list((root / SMALL_OUT / "figures").glob(".*.tmp"))
 
 
 @pytest.mark.slow

@@ -1,5 +1,7 @@
 # The checks, part of the default target: a number out of tolerance or a claim
-# of the paper that does not hold fails the workflow. Each writes its Markdown
+# of the paper that does not hold fails the workflow (the reference, or an
+# experiment run with strict=true). An experiment's checks are reports: written
+# the same way, exit 0 (`--report-only`), so that exploring is not an error. Each writes its Markdown
 # report as a log, so the report survives the failure that it explains. The
 # report page (`make report`) takes both from rule all's input (Snakefile):
 # report() reads only inputs and outputs.
@@ -8,59 +10,85 @@
 rule check:
     """Compare results/table1.json with references.yaml; fail naming each entry out of tolerance."""
     input:
-        table="results/table1.json",
+        table=out("results/table1.json"),
         references=REFERENCES,
         sources=sources("coal.study.cli", "coal.study.check"),
     output:
-        json="results/check.json",
+        json=out("results/check.json"),
     log:
-        md="results/check.md",
-        stderr="results/logs/check.log",
+        md=out("results/check.md"),
+        stderr=out("results/logs/check.log"),
     benchmark:
-        "results/benchmarks/rules/check.tsv"
+        out("results/logs/benchmarks/check.tsv")
     params:
         python=PY,
         module="coal.study.cli check",
+        report_only="" if STRICT else "--report-only",
     shell:
         "{params.python} -m {params.module} --table {input.table:q} --references {input.references:q} "
-        "--md {log.md:q} --json {output.json:q} 2>&1 | tee {log.stderr:q}"
+        "--md {log.md:q} --json {output.json:q} {params.report_only} 2>&1 | tee {log.stderr:q}"
 
 
 rule claims:
     """Check the paper's qualitative claims of Sec. V on the simulations."""
     input:
-        sims=expand("results/sim/{run}.json", run=RUNS),
-        seeds=expand("results/seeds/{run}.json", run=COALITIONAL),
+        sims=[out(f"results/sim/{run}.json") for run in RUNS],
+        seeds=[out(f"results/seeds/{run}.json") for run in COALITIONAL],
         sources=sources("coal.study.cli", "coal.study.claims"),
     output:
-        json="results/claims.json",
+        json=out("results/claims.json"),
     log:
-        md="results/claims.md",
-        stderr="results/logs/claims.log",
+        md=out("results/claims.md"),
+        stderr=out("results/logs/claims.log"),
     benchmark:
-        "results/benchmarks/rules/claims.tsv"
+        out("results/logs/benchmarks/claims.tsv")
     params:
         python=PY,
         module="coal.study.cli claims",
+        report_only="" if STRICT else "--report-only",
     shell:
         "{params.python} -m {params.module} --results {input.sims:q} --seeds {input.seeds:q} "
-        "--json {output.json:q} --md {log.md:q} 2>&1 | tee {log.stderr:q}"
+        "--json {output.json:q} --md {log.md:q} {params.report_only} 2>&1 | tee {log.stderr:q}"
 
 
-rule readme:
-    """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
+rule run_config:
+    """Record the run's configuration, and what differs from the reference, in its tree."""
     input:
-        table="results/table1.md",
-        sources=sources("coal.study.cli", "coal.study.tables"),
+        sources=sources("coal.study.cli", "coal.study.experiment"),
     output:
-        stamp="results/readme_table1.md",
+        json=out("results/config.json"),
     log:
-        "results/logs/readme.log",
-    benchmark:
-        "results/benchmarks/rules/readme.tsv"
+        out("results/logs/run_config.log"),
     params:
         python=PY,
-        readme="README.md",
+        record=shlex.quote(
+            json.dumps(
+                {"experiment": EXPERIMENT_NAME, "config": RUN_CONFIG, "differs": CONFIG_DIFF},
+                sort_keys=True,
+            )
+        ),
     shell:
-        "{params.python} -m coal.study.cli readme --table {input.table:q} --readme {params.readme:q} "
-        "--stamp {output.stamp:q} > {log:q} 2>&1"
+        "{params.python} -m coal.study.cli record --record {params.record} "
+        "--out {output.json:q} > {log:q} 2>&1"
+
+
+# The README shows the reference only: an experiment has no readme rule at all.
+if IS_REFERENCE:
+
+    rule readme:
+        """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
+        input:
+            table="results/table1.md",
+            sources=sources("coal.study.cli", "coal.study.tables"),
+        output:
+            stamp="results/readme_table1.md",
+        log:
+            "results/logs/readme.log",
+        benchmark:
+            out("results/logs/benchmarks/readme.tsv")
+        params:
+            python=PY,
+            readme="README.md",
+        shell:
+            "{params.python} -m coal.study.cli readme --table {input.table:q} --readme {params.readme:q} "
+            "--stamp {output.stamp:q} > {log:q} 2>&1"

@@ -6,14 +6,16 @@
 # parse time, so a bad value fails before any job runs.
 
 import ast
+import difflib
 import json
 import shlex
 import sys
 from pathlib import Path
 
+import jsonschema
 import yaml
 from snakemake.exceptions import WorkflowError
-from snakemake.utils import min_version, validate
+from snakemake.utils import min_version
 
 min_version("9.0")
 
@@ -26,34 +28,51 @@ REFERENCES = "references.yaml"
 # `python` happens to be first on PATH.
 PY = shlex.quote(sys.executable)
 
+_WORKFLOW_SCHEMA = yaml.safe_load(WORKFLOW_SCHEMA.read_text())
 _EXPERIMENT_KEYS = list(yaml.safe_load(EXPERIMENT_SCHEMA.read_text())["properties"])
-_WORKFLOW_KEYS = list(yaml.safe_load(WORKFLOW_SCHEMA.read_text())["properties"])
+_WORKFLOW_KEYS = list(_WORKFLOW_SCHEMA["properties"])
+
+
+def _config_error(message):
+    """A WorkflowError of one line: Snakemake prints it under the file and line."""
+    return WorkflowError(f"invalid configuration: {message}")
 
 
 def _validate_config(cfg):
-    """Validate the merged config; raise WorkflowError naming the first bad key."""
-    unknown = sorted(set(cfg) - set(_EXPERIMENT_KEYS) - set(_WORKFLOW_KEYS))
-    workflow_part = {k: v for k, v in cfg.items() if k not in _EXPERIMENT_KEYS}
+    """Validate the merged config; raise a one-line WorkflowError naming the first bad key.
+
+    An unknown key is named with the nearest valid ones (a typo: `horizn` -> `horizon`);
+    a bad value with the key, the value and what is allowed. The schemas are not printed.
+    """
+    allowed = sorted([*_EXPERIMENT_KEYS, *_WORKFLOW_KEYS])
+    for key in sorted(set(cfg) - set(allowed), key=str):
+        near = difflib.get_close_matches(str(key), allowed, n=3, cutoff=0.6)
+        hint = f"did you mean {' or '.join(map(repr, near))}?" if near else "no key is close"
+        raise _config_error(
+            f"unknown config key {key!r}: {hint} (keys: src/coal/config/schema.yaml, "
+            f"{WORKFLOW_SCHEMA}; `coal keys` lists the experiment's)"
+        )
+    workflow_part = {k: v for k, v in cfg.items() if k in _WORKFLOW_KEYS}
     experiment_part = {k: v for k, v in cfg.items() if k in _EXPERIMENT_KEYS}
-    try:
-        # The schema's own message names the offending key (additionalProperties: false).
-        validate(workflow_part, str(WORKFLOW_SCHEMA.resolve()))
-        validate(experiment_part, str(EXPERIMENT_SCHEMA.resolve()))
-    except WorkflowError as exc:
-        hint = ""
-        if unknown:
-            allowed = ", ".join(sorted([*_EXPERIMENT_KEYS, *_WORKFLOW_KEYS]))
-            hint = f"\nunknown config key {unknown[0]!r}; allowed keys: {allowed}"
-        raise WorkflowError(f"invalid configuration: {exc}{hint}") from None
-    # The package's own check adds what JSON Schema cannot say (NaN, inf) and the
-    # same wording as `coal run`.
+    errors = jsonschema.Draft202012Validator(_WORKFLOW_SCHEMA).iter_errors(workflow_part)
+    error = min(errors, key=lambda e: [str(p) for p in e.absolute_path], default=None)
+    if error is not None:
+        key = error.absolute_path[0] if error.absolute_path else None
+        if key is None:  # a required key is missing
+            raise _config_error(f"{error.message} ({WORKFLOW_SCHEMA})")
+        desc = _WORKFLOW_SCHEMA["properties"][key].get("description", "")
+        raise _config_error(
+            f"config key {key!r} = {workflow_part[key]!r} is not allowed: {error.message} ({desc})"
+        )
+    # The package's own check: the same one-line wording as `coal run`, and what JSON
+    # Schema cannot say (NaN, inf).
     sys.path.insert(0, str(Path("src").resolve()))
     try:
         from coal.config import ConfigError, validate_mapping
 
         validate_mapping(experiment_part)
     except ConfigError as exc:
-        raise WorkflowError(f"invalid configuration: {exc}") from None
+        raise _config_error(str(exc)) from None
     finally:
         sys.path.pop(0)
     return experiment_part
@@ -83,6 +102,45 @@ for _key in list(config):
     config[_key] = _typed(config[_key])
 
 EXPERIMENT = _validate_config(config)
+
+# ---- the reference, or an experiment beside it ------------------------------------
+# The reference configuration (packaged defaults + config/workflow.yaml) writes the
+# committed results/ and figures/ and updates the README. Any other configuration, or
+# one named with `--config experiment=NAME`, is an experiment: the same layout under
+# experiments/<NAME or a hash of the configuration>/, and neither the README nor the
+# reference is touched. coal.study.experiment decides, as the notebooks do.
+sys.path.insert(0, str(Path("src").resolve()))
+try:
+    from coal.study.experiment import EXPERIMENTS_DIR, differences, experiment_name, output_config
+finally:
+    sys.path.pop(0)
+
+#: What shapes the outputs: passed to the notebooks, recorded in results/config.json.
+RUN_CONFIG = output_config(config)
+try:
+    EXPERIMENT_NAME = experiment_name(config, config.get("experiment"))
+except ValueError as exc:
+    raise _config_error(str(exc)) from None
+IS_REFERENCE = EXPERIMENT_NAME is None
+#: Every output of this run lives under OUT: `.` for the reference.
+OUT = Path(".") if IS_REFERENCE else EXPERIMENTS_DIR / EXPERIMENT_NAME
+#: The reference check fails the run; an experiment's is a report unless strict=true.
+STRICT = IS_REFERENCE or bool(config["strict"])
+CONFIG_DIFF = {k: {"value": v, "reference": r} for k, (v, r) in differences(config).items()}
+
+
+def out(path):
+    """An output path under OUT (the one place an output path gets its root)."""
+    return str(OUT / path)
+
+
+if not IS_REFERENCE:
+    print(
+        f"experiment {EXPERIMENT_NAME}: writing to {OUT}/ (differs from the reference in "
+        f"{', '.join(CONFIG_DIFF) or 'nothing'}); check "
+        f"{'fails the run' if STRICT else 'is a report (strict=true to fail)'}",
+        file=sys.stderr,
+    )
 
 # `--set KEY=VALUE` for every experiment key: the jobs see exactly the validated
 # config. JSON is valid YAML, which is how `coal` parses each value.

@@ -6,31 +6,36 @@
 # input and output, not from a function of them: a plain value is recorded in
 # Snakemake's metadata, so changing one (say `--config n_snapshots=4`) reruns
 # the notebook.
+#
+# Every path is under OUT (common.smk): the reference's results/ and figures/, or an
+# experiment's experiments/<name>/. Each notebook gets the run's configuration
+# (`config`, `experiment`) and shows it at the top, flagging what differs from the
+# reference (coal.study.notebook.configuration).
 
-SIMS = {run: f"results/sim/{run}.json" for run in RUNS}
-SEED_SUMMARIES = {run: f"results/seeds/{run}.json" for run in COALITIONAL}
+SIMS = {run: out(f"results/sim/{run}.json") for run in RUNS}
+SEED_SUMMARIES = {run: out(f"results/seeds/{run}.json") for run in COALITIONAL}
 FIG1_RUNS = ["cen", "dec", "coo_a", "coo_b"]
 
 TABLE1 = {
-    "json": "results/table1.json",
-    "csv": "results/table1.csv",
-    "md": "results/table1.md",
-    "html": "results/notebooks/table1.html",
+    "json": out("results/table1.json"),
+    "csv": out("results/table1.csv"),
+    "md": out("results/table1.md"),
+    "html": out("results/notebooks/table1.html"),
 }
 FIG_STATES = {
-    "png": "figures/states.png",
-    "pdf": "figures/states.pdf",
-    "html": "results/notebooks/fig_states.html",
+    "png": out("figures/states.png"),
+    "pdf": out("figures/states.pdf"),
+    "html": out("results/notebooks/fig_states.html"),
 }
 FIG_COALITIONS = {
-    "png": "figures/coalitions.png",
-    "pdf": "figures/coalitions.pdf",
-    "html": "results/notebooks/fig_coalitions.html",
+    "png": out("figures/coalitions.png"),
+    "pdf": out("figures/coalitions.pdf"),
+    "html": out("results/notebooks/fig_coalitions.html"),
 }
 CALIBRATION_PROCESSES = 2  # the notebook's worker processes; the target machine has 2 cores
 CALIBRATION = {
-    "json": "results/calibration.json",
-    "html": "results/notebooks/calibration.html",
+    "json": out("results/calibration.json"),
+    "html": out("results/notebooks/calibration.html"),
 }
 # `make report` (snakemake --report): each artifact shown on the page has a caption here.
 CAPTIONS = "../report"
@@ -55,13 +60,15 @@ rule table1:
             category="Rendered notebooks",
         ),
     log:
-        notebook="results/notebooks/table1.ipynb",
-        stderr="results/logs/table1.log",
+        notebook=out("results/notebooks/table1.ipynb"),
+        stderr=out("results/logs/table1.log"),
     benchmark:
-        "results/benchmarks/rules/table1.tsv"
+        out("results/logs/benchmarks/table1.tsv")
     params:
         parameters=papermill_args(
             sims=SIMS,
+            config=RUN_CONFIG,
+            experiment=EXPERIMENT_NAME,
             seeds=SEED_SUMMARIES,
             references=REFERENCES,
             out_json=TABLE1["json"],
@@ -88,13 +95,15 @@ rule fig_states:
             category="Rendered notebooks",
         ),
     log:
-        notebook="results/notebooks/fig_states.ipynb",
-        stderr="results/logs/fig_states.log",
+        notebook=out("results/notebooks/fig_states.ipynb"),
+        stderr=out("results/logs/fig_states.log"),
     benchmark:
-        "results/benchmarks/rules/fig_states.tsv"
+        out("results/logs/benchmarks/fig_states.tsv")
     params:
         parameters=papermill_args(
             sims={run: SIMS[run] for run in FIG1_RUNS},
+            config=RUN_CONFIG,
+            experiment=EXPERIMENT_NAME,
             out_png=FIG_STATES["png"],
             out_pdf=FIG_STATES["pdf"],
         ),
@@ -120,13 +129,15 @@ rule fig_coalitions:
             category="Rendered notebooks",
         ),
     log:
-        notebook="results/notebooks/fig_coalitions.ipynb",
-        stderr="results/logs/fig_coalitions.log",
+        notebook=out("results/notebooks/fig_coalitions.ipynb"),
+        stderr=out("results/logs/fig_coalitions.log"),
     benchmark:
-        "results/benchmarks/rules/fig_coalitions.tsv"
+        out("results/logs/benchmarks/fig_coalitions.tsv")
     params:
         parameters=papermill_args(
             sim=SIMS["coo_b"],
+            config=RUN_CONFIG,
+            experiment=EXPERIMENT_NAME,
             n_snapshots=int(config["n_snapshots"]),
             out_png=FIG_COALITIONS["png"],
             out_pdf=FIG_COALITIONS["pdf"],
@@ -144,10 +155,10 @@ rule calibration:
     output:
         **CALIBRATION,
     log:
-        notebook="results/notebooks/calibration.ipynb",
-        stderr="results/logs/calibration.log",
+        notebook=out("results/notebooks/calibration.ipynb"),
+        stderr=out("results/logs/calibration.log"),
     benchmark:
-        "results/benchmarks/rules/calibration.tsv"
+        out("results/logs/benchmarks/calibration.tsv")
     threads: CALIBRATION_PROCESSES
     params:
         parameters=papermill_args(

@@ -1,4 +1,8 @@
 # The simulations: each run once, reused by every artifact that needs it.
+# Intermediates, not committed (.gitignore): their floats carry every digit, and the
+# last ones differ between CPUs (BLAS kernels); the committed artifacts built from
+# them are written at a stated precision (coal.study.precision).
+# Per-run timings (benchmark:) are logs: results/logs/benchmarks/, not committed.
 
 
 rule sim:
@@ -6,11 +10,11 @@ rule sim:
     input:
         sources=sources("coal.cli"),
     output:
-        json="results/sim/{run}.json",
+        json=out("results/sim/{run}.json"),
     log:
-        "results/logs/sim_{run}.log",
+        out("results/logs/sim_{run}.log"),
     benchmark:
-        "results/benchmarks/rules/sim_{run}.tsv"
+        out("results/logs/benchmarks/sim_{run}.tsv")
     params:
         python=PY,
         scheme=lambda wildcards: scheme_args(wildcards.run),
@@ -27,11 +31,11 @@ rule seeds:
     input:
         sources=sources("coal.cli"),
     output:
-        json="results/seeds/{run}.json",
+        json=out("results/seeds/{run}.json"),
     log:
-        "results/logs/seeds_{run}.log",
+        out("results/logs/seeds_{run}.log"),
     benchmark:
-        "results/benchmarks/rules/seeds_{run}.tsv"
+        out("results/logs/benchmarks/seeds_{run}.tsv")
     params:
         python=PY,
         scheme=lambda wildcards: scheme_args(wildcards.run),

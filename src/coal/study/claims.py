@@ -36,7 +36,6 @@ Run as ``python -m coal.study.cli claims --results R.json ... [--seeds S.json ..
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -48,6 +47,7 @@ from numpy.typing import NDArray
 
 from coal.results import SimulationResult, atomic_write_text
 from coal.scheme import Scheme
+from coal.study.precision import rounded, stable_json
 
 __all__ = [
     "ALLOCATION_TOL",
@@ -200,6 +200,15 @@ def _spearman(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     if np.ptp(ra) == 0 or np.ptp(rb) == 0:
         return 0.0
     return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def _at_noise(levels: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``levels`` (fractions of the gap) on a grid of ``LEVEL_NOISE``: for rank statistics.
+
+    Nodes whose errors differ by rounding (1e-12) are ties on every machine, instead of
+    being ranked by the BLAS kernels' last digits.
+    """
+    return np.round(levels / LEVEL_NOISE) * LEVEL_NOISE
 
 
 def _level_gap(r: SimulationResult) -> float:
@@ -506,7 +515,7 @@ def _cooperation_run(r: SimulationResult) -> tuple[float, dict[str, Any]]:
     return margin, {
         "concordance(links, error)": falls,
         "fraction of the run decentralized at the end": ends_dec,
-        "spearman(error, links)": _spearman(err, links),
+        "spearman(error, links)": _spearman(_at_noise(err), links),
         "mean links first/second half": [float(links[:half].mean()), float(links[half:].mean())],
         "links at last step": int(links[-1]),
         "last step with links": last if active.size else None,
@@ -554,7 +563,7 @@ def _distance_run(r: SimulationResult) -> tuple[float, dict[str, Any]]:
     return margin, {
         "concordance(distance, error)": margin,
         "mean error / gap by distance": per_d,
-        "spearman(distance, error)": _spearman(d.astype(float), err),
+        "spearman(distance, error)": _spearman(d.astype(float), _at_noise(err)),
     }
 
 
@@ -710,7 +719,7 @@ def claim_margins(
 
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
-        return f"{v:.6g}"
+        return f"{rounded(v):.6g}"  # rounding-level values (~1e-16) print as 0
     if isinstance(v, list):
         return "[" + ", ".join(_fmt(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -769,15 +778,16 @@ def _markdown(claims: Sequence[Claim]) -> str:
 
 def write_claims(claims: Sequence[Claim], json_path: str | Path, md_path: str | Path) -> None:
     """Write the claims as JSON and as a Markdown report, each atomically."""
-    # margins at 12 significant digits, as the sweep writes them: reproducible bytes, same sign
+    # every float (margins and evidence) at the committed precision, which absorbs
+    # cross-machine rounding (coal.study.precision); the verdicts use the exact margins
     payload = {
         "n_claims": len(claims),
         "n_passed": sum(c.passed for c in claims),
         "rule": "a claim holds iff its margin > 0",
-        "margins": {str(c.id): float(f"{c.margin:.12g}") for c in claims},
-        "claims": [{**c.to_dict(), "margin": float(f"{c.margin:.12g}")} for c in claims],
+        "margins": {str(c.id): c.margin for c in claims},
+        "claims": [c.to_dict() for c in claims],
     }
-    atomic_write_text(json_path, json.dumps(payload, indent=1) + "\n")
+    atomic_write_text(json_path, stable_json(payload))
     atomic_write_text(md_path, _markdown(claims))
 
 

@@ -2,12 +2,14 @@
 
 * ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
 * ``claims``: evaluate the seven claims of Sec. V (rule ``claims``);
-* ``readme``: inject a generated Markdown block between the README's markers.
+* ``readme``: inject a generated Markdown block between the README's markers;
+* ``record``: write a run's configuration record (rule ``run_config``).
 
 The library modules (:mod:`~coal.study.check`, :mod:`~coal.study.claims`,
 :mod:`~coal.study.tables`) hold the logic; this module only parses arguments,
 reads the files and reports, with exit status 0 (pass), 1 (a check failed) or
-2 (bad input).
+2 (bad input). With ``--report-only`` (an experiment's check) a failed check
+is reported and written the same way, with exit status 0.
 """
 
 from __future__ import annotations
@@ -32,29 +34,39 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--references", required=True, help="references.yaml")
     check.add_argument("--md", required=True, help="where to write the Markdown report")
     check.add_argument("--json", required=True, help="where to write the JSON verdict")
+    check.add_argument("--report-only", action="store_true", help=_REPORT_ONLY)
     claims = sub.add_parser("claims", help="check the seven claims of Section V")
     claims.add_argument("--results", nargs="+", required=True, help="SimulationResult JSON files")
     claims.add_argument("--seeds", nargs="*", default=[], help="seed summaries (coal seeds)")
     claims.add_argument("--json", required=True, help="output claims JSON")
     claims.add_argument("--md", required=True, help="output claims Markdown")
+    claims.add_argument("--report-only", action="store_true", help=_REPORT_ONLY)
     readme = sub.add_parser("readme", help="inject a Markdown block between the README markers")
     readme.add_argument("--table", required=True, help="Markdown file to inject")
     readme.add_argument("--readme", required=True, help="the README to update in place")
     readme.add_argument("--stamp", required=True, help="file that receives the injected block")
     readme.add_argument("--start", default=None, help="start marker (default: Table I's)")
     readme.add_argument("--end", default=None, help="end marker (default: Table I's)")
+    record = sub.add_parser("record", help="write a run's configuration record as JSON")
+    record.add_argument("--record", required=True, help="the record, as JSON text")
+    record.add_argument("--out", required=True, help="where to write it")
     return p
+
+
+_REPORT_ONLY = "exit 0 even when the check fails (an experiment's check is a report)"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = _parser().parse_args(argv)
-    command = {"check": _check, "claims": _claims, "readme": _readme}[args.command]
+    commands = {"check": _check, "claims": _claims, "readme": _readme, "record": _record}
+    command = commands[args.command]
     return command(args)
 
 
 def _check(args: argparse.Namespace) -> int:
     from coal.study.check import compare, report_markdown
+    from coal.study.precision import stable_json
     from coal.study.tables import load_references, read_table1
 
     try:
@@ -71,7 +83,7 @@ def _check(args: argparse.Namespace) -> int:
         "failed": [c.label for c in failed],
         "entries": [asdict(c) for c in comparisons],
     }
-    atomic_write_text(args.json, json.dumps(verdict, indent=1) + "\n")
+    atomic_write_text(args.json, stable_json(verdict))
     for c in comparisons:
         print(f"coal check: {c.message()}", file=sys.stderr if not c.passed else sys.stdout)
     if failed:
@@ -79,7 +91,7 @@ def _check(args: argparse.Namespace) -> int:
             "coal check: FAILED, out of tolerance: " + ", ".join(c.label for c in failed),
             file=sys.stderr,
         )
-        return 1
+        return _failed(args)
     print(f"coal check: all {len(comparisons)} entries within tolerance")
     return 0
 
@@ -108,8 +120,16 @@ def _claims(args: argparse.Namespace) -> int:
         print(
             "failed: " + ", ".join(f"claim {c.id} ({c.statement})" for c in failed), file=sys.stderr
         )
-        return 1
+        return _failed(args)
     return 0
+
+
+def _failed(args: argparse.Namespace) -> int:
+    """Exit status of a failed check: 1, or 0 with ``--report-only``."""
+    if args.report_only:
+        print(f"coal {args.command}: report only (an experiment): exit status 0", file=sys.stderr)
+        return 0
+    return 1
 
 
 def _readme(args: argparse.Namespace) -> int:
@@ -127,6 +147,18 @@ def _readme(args: argparse.Namespace) -> int:
     if new != readme.read_text():
         atomic_write_text(readme, new)
     atomic_write_text(args.stamp, block)
+    return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from coal.study.precision import stable_json
+
+    try:
+        record = json.loads(args.record)
+    except json.JSONDecodeError as exc:
+        print(f"coal record: error: --record is not JSON: {exc}", file=sys.stderr)
+        return 2
+    atomic_write_text(args.out, stable_json(record))
     return 0
 
 

@@ -40,6 +40,19 @@ __all__ = [
     "snapshot_steps",
 ]
 
+#: Levels are drawn on a binary grid of 2^-20 (about 1e-6 of a level, a thousandth of
+#: a pixel): the same run on another CPU differs by up to ~4e-12 (BLAS kernels), and
+#: unrounded, such a difference moves a few antialiased pixels and the PDF's path
+#: coordinates, so the committed figures would change from machine to machine. A
+#: binary grid, not a decimal one: the levels of these runs are often exact decimals
+#: (0.25 + k * 0.0986 / 16), which sit on the half-way points of a decimal grid.
+PLOT_GRID = 2.0**-20
+
+#: Final errors below this fraction of the initial gap |x-bar - x0| are rounding
+#: (CEN ends within ~1e-13 of the set-point) and are reported as 0, so that the
+#: sentences of :func:`describe_states` do not change with the machine either.
+ERROR_NOISE = 1e-9
+
 #: Metadata that would otherwise embed a version string or a creation date.
 _METADATA = {
     "png": {"Software": None},
@@ -82,8 +95,9 @@ def plot_states(results: Sequence[SimulationResult]) -> Figure:
         if res.network != net:
             raise ValueError("plot_states: all results must share one network")
         t = np.arange(res.states.shape[0]) * float(res.config["sampling_time"])
-        for i in range(res.states.shape[1]):
-            ax.plot(t, res.states[:, i], color=cmap(norm(hops[i])), lw=1.0)
+        states = np.round(res.states / PLOT_GRID) * PLOT_GRID
+        for i in range(states.shape[1]):
+            ax.plot(t, states[:, i], color=cmap(norm(hops[i])), lw=1.0)
         ax.axhline(float(res.config["setpoint"]), color="k", ls="--", lw=0.8, label="setpoint")
         ax.set_title(res.label)
         ax.set_xlabel("time (k·Ts)")
@@ -105,11 +119,17 @@ def describe_states(results: Sequence[SimulationResult], tol: float = 0.01) -> s
     tol
         A node "reaches" the set-point when ``|x_i(T) - x-bar| <= tol``.
 
+    Errors below :data:`ERROR_NOISE` of the initial gap count as 0; when every
+    error is 0 the correlation is undefined (``nan``).
+
     """
     lines = []
     for res in results:
         hops = res.network.hop_distance.astype(float)
-        err = np.abs(res.states[-1] - float(res.config["setpoint"]))
+        setpoint = float(res.config["setpoint"])
+        err = np.abs(res.states[-1] - setpoint)
+        gap = abs(setpoint - float(res.config["initial_state"]))
+        err[err <= ERROR_NOISE * gap] = 0.0
         near = [i for i in range(len(err)) if err[i] <= tol]
         corr = float(np.corrcoef(hops, err)[0, 1]) if np.ptp(err) > 0 else float("nan")
         lines.append(

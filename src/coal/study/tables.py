@@ -28,6 +28,7 @@ import yaml
 
 from coal.results import SimulationResult, atomic_write_text
 from coal.scheme import SCHEMES, Scheme
+from coal.study.precision import rounded, stable_json
 
 __all__ = [
     "MAX_TOLERANCE",
@@ -213,7 +214,8 @@ class Table1:
         writer = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
         writer.writeheader()
         for r in self.rows:
-            writer.writerow({k: "" if v is None else v for k, v in asdict(r).items()})
+            # floats at the committed precision (coal.study.precision.DIGITS)
+            writer.writerow({k: "" if v is None else v for k, v in rounded(asdict(r)).items()})
         return buf.getvalue()
 
     def to_markdown(self) -> str:
@@ -288,7 +290,8 @@ class Table1:
 
     def write(self, json_path: str | Path, csv_path: str | Path, md_path: str | Path) -> None:
         """Write the JSON, CSV and Markdown forms, each atomically."""
-        atomic_write_text(json_path, json.dumps(self.to_dict(), indent=1) + "\n")
+        # floats at the committed precision, which absorbs cross-machine rounding
+        atomic_write_text(json_path, stable_json(self.to_dict()))
         atomic_write_text(csv_path, self.to_csv())
         atomic_write_text(md_path, self.to_markdown())
 

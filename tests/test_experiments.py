@@ -1,0 +1,338 @@
+"""Experiments beside the reference, byte-stable committed outputs, and the docs (issue 12).
+
+* An experiment (any configuration but the reference) writes its own tree under
+  ``experiments/`` and leaves every reference artifact byte-identical; its check is a
+  report unless ``strict=true``.
+* Committed text artifacts carry their floats at :data:`coal.study.precision.DIGITS`,
+  which absorbs the measured cross-machine differences; figures are drawn on a grid.
+* A fresh clone's workflow run leaves ``git status`` clean, also with other BLAS
+  kernels (``OPENBLAS_CORETYPE``).
+* Config errors in one line with a "did you mean"; the docs say what the repository holds.
+
+Workflow runs happen in temporary copies, with the helpers of ``test_workflow``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from coal.study.experiment import (
+    CONTROL_KEYS,
+    config_hash,
+    differences,
+    experiment_name,
+    reference_config,
+)
+from coal.study.notebook import (
+    REFERENCE_PARAMETERS,
+    ParameterError,
+    configuration,
+    reference_parameters,
+)
+from coal.study.precision import DIGITS, ZERO, rounded, stable_json
+from test_workflow import IGNORE, PY, REPO, TIMEOUT, _env, _planned_jobs, _snakemake
+
+#: The largest relative cross-machine difference measured in a committed number
+#: (OPENBLAS_CORETYPE Haswell/SkylakeX/Sandybridge/Prescott, the claims' evidence).
+MEASURED_REL = 5.2e-10
+
+
+# ---------------------------------------------------------------- the reference and experiments
+
+
+def test_the_reference_is_the_packaged_defaults_and_the_workflow_settings() -> None:
+    ref = reference_config()
+    defaults = yaml.safe_load((REPO / "src/coal/config/defaults.yaml").read_text())
+    workflow = yaml.safe_load((REPO / "config/workflow.yaml").read_text())
+    assert ref == {k: v for k, v in {**defaults, **workflow}.items() if k not in CONTROL_KEYS}
+    assert experiment_name(ref) is None
+    assert differences(ref) == {}
+
+
+def test_any_other_value_is_an_experiment_named_by_a_stable_hash() -> None:
+    ref = reference_config()
+    h12 = {**ref, "horizon": 12}
+    name = experiment_name(h12)
+    assert name is not None and re.fullmatch(r"[0-9a-f]{10}", name)
+    assert name == config_hash(dict(reversed(list(h12.items()))))  # key order is irrelevant
+    assert experiment_name({**ref, "horizon": 13}) != name
+    assert differences(h12) == {"horizon": (12, 14)}
+    # the same setting spelled differently, and keys that only say how to run
+    assert experiment_name({**ref, "horizon": 14.0}) is None
+    assert experiment_name({**ref, "strict": True, "sweep": "smoke", "experiment": None}) is None
+    # a given name wins, also with the reference's values
+    assert experiment_name(ref, "mine") == "mine"
+    with pytest.raises(ValueError, match=r"'experiment' = '\.\./x' is not allowed"):
+        experiment_name(ref, "../x")
+
+
+def test_rendered_configuration_flags_every_value_that_differs() -> None:
+    ref = reference_config()
+    text = configuration({**ref, "horizon": 12, "pairing_seeds": [0, 1]}, "h12")
+    assert "experiment h12" in text and "`experiments/h12/`" in text
+    flagged = [line for line in text.splitlines() if "differs" in line and line.startswith("|")]
+    assert [line.split("|")[1].strip() for line in flagged] == ["**horizon**", "**pairing_seeds**"]
+    assert "| **horizon** | **`12`** | `14` |" in text
+    plain = configuration(None)
+    assert "the reference" in plain and "differs" not in plain
+    assert len([line for line in plain.splitlines() if line.startswith("| ")]) == len(ref) + 1
+
+
+def test_notebook_parameters_left_none_are_the_reference_paths_from_the_repo_root() -> None:
+    p = reference_parameters("fig_coalitions", sim=None, out_png="elsewhere.png")
+    assert p["sim"] == str(REPO / "results/sim/coo_b.json")
+    assert p["out_png"] == "elsewhere.png"  # a given value is kept
+    assert p["n_snapshots"] == reference_config()["n_snapshots"]
+    assert p["config"] == reference_config() and p["experiment"] is None
+    table = reference_parameters("table1")
+    assert table["sims"]["cir_b"] == str(REPO / "results/sim/cir_b.json")
+    assert Path(table["references"]).is_file()
+    with pytest.raises(ParameterError, match="no parameter 'sims'"):
+        reference_parameters("fig_coalitions", sims={})
+
+
+def test_reference_parameters_are_what_the_workflow_passes_the_reference_notebooks() -> None:
+    proc = _snakemake(REPO, "-n", "-p", "-F", "--", "table1", "fig_states", "fig_coalitions")
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    for notebook, params in REFERENCE_PARAMETERS.items():
+        # the papermill command (YAML parameters may wrap over lines), whitespace collapsed
+        start = out.index(f" notebooks/{notebook}.ipynb ")
+        cmd = " ".join(out[start : out.index("render_notebook.py", start)].split())
+        for name, value in params.items():
+            if isinstance(value, str):
+                assert f"-r {name} {value}" in cmd, (notebook, name, cmd)
+            elif isinstance(value, dict):
+                for key, path in value.items():
+                    assert f"{key}: {path}" in cmd, (notebook, name, key, cmd)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("horizn=12", "unknown config key 'horizn': did you mean 'horizon'?"),
+        ("n_snapshot=4", "unknown config key 'n_snapshot': did you mean 'n_snapshots'?"),
+        ("pairing_seed=[1]", "did you mean 'pairing_seeds' or 'pairing'?"),
+        ("zzz=1", "unknown config key 'zzz': no key is close"),
+        ("n_snapshots=0", "config key 'n_snapshots' = 0 is not allowed: 0 is less than"),
+        ("horizon=-1", "config key 'horizon' = -1 is not allowed: must be >= 1"),
+        ("experiment=../up", "config key 'experiment' = '../up' is not allowed"),
+    ],
+)
+def test_a_config_error_is_one_line_naming_the_key(override: str, message: str) -> None:
+    proc = _snakemake(REPO, "-n", "--config", override)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    lines = [line for line in out.splitlines() if "invalid configuration" in line]
+    assert len(lines) == 1 and message in lines[0], out[-3000:]
+    assert "additionalProperties" not in out and "properties:" not in out
+
+
+def test_an_experiment_dry_run_plans_only_its_own_directory() -> None:
+    proc = _snakemake(REPO, "-n", "--config", "horizon=12")
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    name = config_hash({**reference_config(), "horizon": 12})
+    outputs = re.findall(r"^\s*output: (.*)$", out, re.M)
+    paths = [p.strip() for line in outputs for p in line.split(",")]
+    assert paths and all(p.startswith(f"experiments/{name}/") for p in paths), paths
+    assert "rule readme" not in out
+    assert f"experiment {name}: writing to experiments/{name}/" in out
+
+
+# ---------------------------------------------------------------- precision
+
+
+def test_rounding_keeps_the_stated_digits_and_zeroes_rounding_noise() -> None:
+    assert rounded(14004.991211194936) == 14005.0
+    assert rounded(-0.0008978440653607646) == -0.000897844
+    assert rounded({"a": [1.0673588778978592e-16, -1e-13, -0.0], "b": (True, 3, None)}) == {
+        "a": [0.0, 0.0, 0.0],
+        "b": [True, 3, None],
+    }
+    assert rounded(1e-9) == 1e-9  # the smallest tolerance of the study survives
+    assert stable_json({"x": -1e-20}) == '{\n "x": 0.0\n}\n'
+    assert ZERO < 1e-9
+
+
+def test_committed_numbers_absorb_the_measured_cross_machine_differences() -> None:
+    """Every float of the committed text artifacts, moved by 2x the largest measured difference,
+    is written with the same bytes: no committed number sits at a rounding boundary."""
+    files = ["results/table1.json", "results/check.json", "results/claims.json"]
+    for name in files:
+        data = json.loads((REPO / name).read_text())
+        text = stable_json(data)
+        assert text == (REPO / name).read_text(), f"{name} is not written at the stated precision"
+        for factor in (1 - 2 * MEASURED_REL, 1 + 2 * MEASURED_REL):
+            moved = json.loads(text, parse_float=lambda s, f=factor: float(s) * f)
+            assert stable_json(moved) == text, name
+    assert DIGITS <= 8  # 9 digits flipped numbers across the measured core types
+
+
+def test_figure_levels_on_the_grid_absorb_the_measured_differences() -> None:
+    from coal.study.figures import PLOT_GRID
+
+    levels = 0.25 + np.arange(2000) * 0.0986 / 16  # exact decimals, as in the runs
+    noise = 4e-12 * np.sin(np.arange(2000))  # the measured size of a cross-CPU difference
+    grid = np.round(levels / PLOT_GRID) * PLOT_GRID
+    assert np.array_equal(grid, np.round((levels + noise) / PLOT_GRID) * PLOT_GRID)
+    # a decimal grid would not do: these levels sit on its half-way points
+    assert not np.array_equal(np.round(levels, 6), np.round(levels + noise, 6))
+
+
+# ---------------------------------------------------------------- the docs
+
+
+def test_readme_pairing_seeds_are_the_workflow_settings() -> None:
+    readme = (REPO / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| `pairing_seeds`"))
+    lo, hi = map(int, re.search(r"\| (\d+)–(\d+) \|", row).groups())  # type: ignore[union-attr]
+    seeds = yaml.safe_load((REPO / "config/workflow.yaml").read_text())["pairing_seeds"]
+    assert list(range(lo, hi + 1)) == seeds
+
+
+def test_readme_lists_only_rendered_notebooks_that_are_committed() -> None:
+    readme = (REPO / "README.md").read_text()
+    table = readme.split("| Notebook | Executed copy | Rendered | Writes |")[1].split("\n\n")[0]
+    tracked = set(
+        subprocess.run(
+            ["git", "ls-files", "results/notebooks"], cwd=REPO, capture_output=True, text=True
+        ).stdout.split()
+    )
+    rows = [line for line in table.splitlines() if line.startswith("| `notebooks/")]
+    assert len(rows) >= 4
+    for row in rows:
+        for cell in row.split("|")[2:4]:
+            path = re.search(r"`([^`]+)`", cell).group(1)  # type: ignore[union-attr]
+            assert path in tracked or "(not committed)" in cell, row
+
+
+def test_table1_notebook_says_how_coo_was_computed() -> None:
+    source = json.loads((REPO / "notebooks/table1.ipynb").read_text())
+    prose = "".join(source["cells"][0]["source"])
+    assert "The reproduced value of COO/CIR is the\nmean over those seeds." not in prose
+    assert "deterministic one" in prose and "says which it is" in prose
+    # and the executed reference notebook does say which (computed, under the table)
+    executed = (REPO / "results/notebooks/table1.ipynb").read_text()
+    pairing = reference_config()["pairing"]
+    if pairing == "random":
+        assert "mean ± sample std over the random-pairing seeds" in executed
+    else:
+        assert f"one run (pairing {pairing!r} is deterministic" in executed
+
+
+def test_the_committed_notebooks_show_the_reference_configuration() -> None:
+    for name in ("table1", "fig_states", "fig_coalitions"):
+        executed = (REPO / f"results/notebooks/{name}.ipynb").read_text()
+        assert "Configuration: the reference." in executed, name
+        assert "differs" not in executed, name
+
+
+def test_outputs_that_change_from_run_to_run_are_not_committed() -> None:
+    tracked = subprocess.run(
+        ["git", "ls-files", "results", "figures"], cwd=REPO, capture_output=True, text=True
+    ).stdout.split()
+    for prefix in ("results/sim/", "results/seeds/", "results/logs/", "results/benchmarks/"):
+        assert not [p for p in tracked if p.startswith(prefix)], prefix
+    for path in ("results/sim/cen.json", "results/logs/x.log", "experiments/e/results/x.json"):
+        ignored = subprocess.run(["git", "check-ignore", "-q", path], cwd=REPO)
+        assert ignored.returncode == 0, path
+    assert (REPO / "benchmarks/results/benchmarks.md").is_file()
+
+
+# ---------------------------------------------------------------- workflow runs (slow)
+
+
+def _tree(root: Path) -> dict[str, str]:
+    """sha256 of every file of the reference: results/, figures/ and the README."""
+    files = [p for d in ("results", "figures") for p in (root / d).rglob("*") if p.is_file()]
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted([*files, root / "README.md"])
+    }
+
+
+@pytest.mark.slow
+def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> None:
+    root = tmp_path / "repo"
+    shutil.copytree(REPO, root, ignore=IGNORE)
+    for d in ("results", "figures"):  # the reference as committed (and built here)
+        shutil.copytree(REPO / d, root / d, ignore=shutil.ignore_patterns("logs", "benchmarks"))
+    before = _tree(root)
+    small = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
+    proc = _snakemake(root, "-j2", *small, check=True)
+    assert _tree(root) == before
+    out = root / "experiments/small"
+    for artifact in (
+        "results/table1.json",
+        "results/check.json",
+        "results/check.md",
+        "results/claims.json",
+        "results/config.json",
+        "figures/states.png",
+        "figures/coalitions.pdf",
+        "results/notebooks/table1.html",
+        "results/notebooks/fig_coalitions.ipynb",
+    ):
+        assert (out / artifact).stat().st_size > 0, artifact
+    # the check failed (steps=12 is far from the paper) and was only reported
+    assert not json.loads((out / "results/check.json").read_text())["passed"]
+    assert "report only" in proc.stdout + proc.stderr
+    record = json.loads((out / "results/config.json").read_text())
+    assert record["experiment"] == "small" and record["config"]["steps"] == 12
+    assert set(record["differs"]) == {"steps", "pairing_seeds"}
+    assert json.loads((out / "results/table1.json").read_text())["config"]["steps"] == 12
+    executed = (out / "results/notebooks/fig_states.ipynb").read_text()
+    assert "Configuration: experiment small" in executed and "| **steps** |" in executed
+    # within the experiment only what depends on a changed key reruns
+    jobs = _planned_jobs(_snakemake(root, "-n", *small, "n_snapshots=4"))
+    assert set(jobs) == {"fig_coalitions", "run_config", "all"}
+    # strict: the same runs, and the check fails the run; the reference still untouched
+    proc = _snakemake(root, "-j2", *small, "strict=true")
+    assert proc.returncode != 0
+    assert "out of tolerance" in proc.stdout + proc.stderr
+    assert "**FAIL**" in (out / "results/check.md").read_text()
+    assert _tree(root) == before
+
+
+def _git(root: Path, *args: str) -> str:
+    return subprocess.run(
+        ["git", *args], cwd=root, capture_output=True, text=True, check=True, timeout=120
+    ).stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("coretype", [None, "Haswell"], ids=["native", "Haswell"])
+def test_a_fresh_clone_reproduces_the_committed_bytes(tmp_path: Path, coretype: str | None) -> None:
+    """`make reproduce` (snakemake -j2, environment installed) in a fresh clone: git status clean.
+
+    With OPENBLAS_CORETYPE=Haswell, OpenBLAS uses other kernels than on this CPU, as on
+    another machine: the runs differ in their last digits, the committed bytes must not.
+    """
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True, timeout=300)
+    assert not (clone / "results/sim").exists()  # the runs are not committed: all rerun
+    env = _env(clone)
+    if coretype is not None:
+        env["OPENBLAS_CORETYPE"] = coretype
+    proc = subprocess.run(
+        [PY, "-m", "snakemake", "-j2"],
+        cwd=clone,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert (clone / "results/sim/cen.json").is_file()
+    status = _git(clone, "status", "--porcelain")
+    assert status == "", status + _git(clone, "diff", "--stat")
