@@ -174,11 +174,20 @@ def _wait_for(
         time.sleep(0.5)
 
 
+def _is_timing_or_log(path: Path) -> bool:
+    """Logs, Snakemake benchmarks and the sweep's wall times: they differ run to run."""
+    return (
+        bool({"logs", "benchmarks"} & set(path.parts))
+        or path.suffix == ".log"
+        or path.name.endswith(("benchmark.tsv", "timings.csv"))
+    )
+
+
 def _outputs(root: Path) -> list[Path]:
-    """Every file the workflow writes, except logs and benchmark timings."""
+    """Every file the workflow writes, except logs and timings."""
     files = [p for d in ("results", "figures") for p in (root / d).rglob("*") if p.is_file()]
     files.append(root / "README.md")  # rule `readme` injects Table I into it
-    return sorted(p for p in files if not {"logs", "benchmarks"} & set(p.relative_to(root).parts))
+    return sorted(p for p in files if not _is_timing_or_log(p.relative_to(root)))
 
 
 def _digests(root: Path) -> dict[str, str]:
