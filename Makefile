@@ -62,11 +62,13 @@ bench: $(READY)
 # even when the check fails: the check's report is a log and is kept. The
 # robustness study is on it once its committed preset has been run.
 # The page lists the configuration it is given: pass the run's, e.g.
-# REPORT_CONFIG="steps=30", after `snakemake --config steps=30`.
+# REPORT_CONFIG="steps=30 experiment=short" REPORT=experiments/short/report.html, after
+# `snakemake --config steps=30 experiment=short` (an experiment's page stays in its tree).
 REPORT_TARGETS ?= all $(if $(wildcard results/robustness/laptop/summary.md),robustness)
 REPORT_CONFIG ?=
+REPORT ?= results/report.html
 report: $(READY)
-	$(BIN)/snakemake --report results/report.html $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
+	$(BIN)/snakemake --report $(REPORT) $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
 		-- $(REPORT_TARGETS)
 
 # The API reference from the numpydoc docstrings; any Sphinx warning fails the build.

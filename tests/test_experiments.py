@@ -293,9 +293,11 @@ def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> No
     assert json.loads((out / "results/table1.json").read_text())["config"]["steps"] == 12
     executed = (out / "results/notebooks/fig_states.ipynb").read_text()
     assert "Configuration: experiment small" in executed and "| **steps** |" in executed
-    # within the experiment only what depends on a changed key reruns
+    # within the experiment a figure setting reruns no simulation; the notebooks show
+    # the whole configuration, so they rerun with it
     jobs = _planned_jobs(_snakemake(root, "-n", *small, "n_snapshots=4"))
-    assert set(jobs) == {"fig_coalitions", "run_config", "all"}
+    assert {"fig_coalitions", "run_config", "all"} <= set(jobs)
+    assert "sim" not in jobs and "seeds" not in jobs and "claims" not in jobs
     # strict: the same runs, and the check fails the run; the reference still untouched
     proc = _snakemake(root, "-j2", *small, "strict=true")
     assert proc.returncode != 0

@@ -2,7 +2,9 @@
 
 The page is built in a temporary copy of the repository (helpers from
 ``test_workflow``), after a short run whose numbers are far from the paper's, so the
-reference check fails: the page must still be built, and it must show why.
+reference check fails: the page must still be built, and it must show why. The short run
+is an experiment (its own tree, SMALL_OUT) run with strict=true, so that its check fails
+the run as the reference's would.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from test_workflow import PY, REPO, SMALL, TIMEOUT, _copy_repo, _env, _snakemake
+from test_workflow import PY, REPO, SMALL, SMALL_OUT, TIMEOUT, _copy_repo, _env, _snakemake
 
 CAPTIONS = REPO / "workflow/report"
 #: Every item of the page: path -> (category, caption file).
@@ -76,16 +78,18 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
     if shutil.which("make") is None:
         pytest.fail("make is not installed")
     root = _copy_repo(tmp_path / "repo")
-    run = _snakemake(root, "-j2", *SMALL)
+    strict = [*SMALL, "strict=true"]
+    run = _snakemake(root, "-j2", *strict)
+    out_dir = root / SMALL_OUT
     # A 12-step run is far from Table I: the check fails, everything else is built.
     out = (run.stdout + run.stderr)[-4000:]
     assert run.returncode != 0, "the short run was expected to fail the reference check"
-    assert (root / "results/check.md").is_file(), f"the check did not run:\n{out}"
-    assert not (root / "results/check.json").exists(), out
-    assert "**FAIL**" in (root / "results/check.md").read_text()
+    assert (out_dir / "results/check.md").is_file(), f"the check did not run:\n{out}"
+    assert not (out_dir / "results/check.json").exists(), out
+    assert "**FAIL**" in (out_dir / "results/check.md").read_text()
 
     bin_dir = Path(PY).parent
-    config = " ".join(map(shlex.quote, SMALL[1:]))  # the run's, so the page lists it
+    config = " ".join(map(shlex.quote, strict[1:]))  # the run's, so the page lists it
     proc = subprocess.run(
         [
             "make",
@@ -94,6 +98,7 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
             f"BIN={bin_dir}",
             f"READY={REPO / '.venv/.coal-ready'}",
             f"REPORT_CONFIG={config}",
+            f"REPORT={SMALL_OUT}/report.html",
         ],
         cwd=root,
         env=_env(root),
@@ -102,19 +107,23 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
         timeout=TIMEOUT,
     )
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
-    html = (root / "results/report.html").read_text()
+    html = (out_dir / "report.html").read_text()
+    assert not (root / "results").exists()  # an experiment's page stays in its tree
 
     results = _script_json(html, "results", "results")
     categories = _script_json(html, "categories", "categories")
     assert isinstance(results, dict) and isinstance(categories, dict)
+    # the page names the experiment's files by their paths under SMALL_OUT
+    results = {k.removeprefix(f"{SMALL_OUT}/"): v for k, v in results.items()}
     assert set(ITEMS) <= set(results), sorted(results)
     for path, (category, caption_file) in ITEMS.items():
         entry = results[path]
         # the page embeds the file itself, byte for byte
         data = base64.b64decode(entry["data_uri"].split("base64,", 1)[1])
-        assert data == (root / path).read_bytes(), path
+        assert data == (out_dir / path).read_bytes(), path
         assert _lead(caption_file) in entry["caption"], (path, entry["caption"][:300])
-        assert any(path in files for files in categories[category].values()), (path, category)
+        in_category = [f"{SMALL_OUT}/{path}" in files for files in categories[category].values()]
+        assert any(in_category), (path, category)
 
     # Captions that include their file show its content on the page.
     assert "# Reference check" in results["results/check.md"]["caption"]

@@ -460,3 +460,31 @@ def test_notebook_parameter_of_the_wrong_type_fails_clearly(
     assert proc.returncode != 0
     assert "ParameterError" in proc.stderr and message in proc.stderr, proc.stderr[-3000:]
     assert not (tmp_path / "c.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("notebook", ["table1", "fig_coalitions"])
+def test_notebook_run_all_without_parameters_uses_the_reference(
+    full_run: Path, tmp_path: Path, notebook: str
+) -> None:
+    """JupyterLab's "Run All": no parameters, the kernel in notebooks/. The notebook reads
+    the reference runs and rewrites the reference artifacts with the same bytes."""
+    outputs = {
+        "table1": ["results/table1.json", "results/table1.csv", "results/table1.md"],
+        "fig_coalitions": ["figures/coalitions.png", "figures/coalitions.pdf"],
+    }[notebook]
+    before = {p: (full_run / p).read_bytes() for p in outputs}
+    mtimes = {p: (full_run / p).stat().st_mtime_ns for p in outputs}
+    executed = tmp_path / f"{notebook}.ipynb"
+    proc = subprocess.run(
+        [PY, "-m", "papermill", f"{notebook}.ipynb", str(executed), "-k", "coal"],
+        cwd=full_run / "notebooks",
+        env=_env(full_run),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert {p: (full_run / p).stat().st_mtime_ns for p in outputs} != mtimes  # rewritten
+    assert {p: (full_run / p).read_bytes() for p in outputs} == before
+    assert "Configuration: the reference." in executed.read_text()
