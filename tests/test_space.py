@@ -287,7 +287,7 @@ def test_log_ranges_hit_their_ends_and_their_geometric_middle() -> None:
 
 def test_decoded_floats_are_rounded_to_the_written_precision() -> None:
     v = Range(0.03, 0.5, log=True).decode(1 / 3)
-    assert v == float(f"{v:.12g}")
+    assert v == float(f"{v:.6g}") and v != 0.03 * (0.5 / 0.03) ** (1 / 3)
 
 
 def test_grid_is_the_full_product_in_file_order(tmp_path: Path) -> None:
@@ -360,8 +360,9 @@ def test_anchored_mode_applies_the_calibrations_closed_forms(tmp_path: Path) -> 
     refs = {k: r.value for k, r in load_references(REFS).items()}
     for p in space.points():
         start = physical_start(p["steps"], refs)
-        assert math.isclose(p["state_weight"], start["state_weight"], rel_tol=1e-11)
-        assert math.isclose(p["source_max"], start["water_per_step"], rel_tol=1e-11)
+        # the closed forms, at the precision the sweep writes (6 significant digits)
+        assert p["state_weight"] == float(f"{start['state_weight']:.6g}")
+        assert p["source_max"] == float(f"{start['water_per_step']:.6g}")
         assert set(DERIVED) <= set(p)
     assert [p["steps"] for p in space.points()] == [30, 65, 100]
 

@@ -60,9 +60,11 @@ def _rows(path: Path) -> list[dict[str, str]]:
 # ---------------------------------------------------------------- formatting, selection
 
 
-def test_cells_are_written_at_twelve_significant_digits() -> None:
-    assert format_value(14004.991211194936) == "14004.9912112"
-    assert format_value(1 / 3) == "0.333333333333"
+def test_cells_are_written_at_the_committed_precision() -> None:
+    assert format_value(14004.991211194936) == "14005"
+    assert format_value(1 / 3) == "0.333333"
+    assert format_value(-0.0039571187489) == "-0.00395712"
+    assert format_value(3e-13) == format_value(-3e-13) == "0"  # rounding level: zero
     assert format_value(1.0) == "1"
     assert format_value(None) == ""
     assert format_value(True) == "true"
@@ -118,7 +120,7 @@ def test_the_default_points_row_is_the_pipelines_table1_and_claims(tmp_path: Pat
     by_run = {r["run"]: r for r in table["rows"]}
     for col in ("cen", "dec", "coo_a", "coo_b"):
         assert row[col] == format_value(by_run[col]["reproduced"]), col
-        assert math.isclose(float(row[f"err_{col}"]), by_run[col]["rel_diff"], abs_tol=1e-11)
+        assert row[f"err_{col}"] == format_value(by_run[col]["rel_diff"]), col
     for col in ("coo_a", "coo_b"):
         assert row[f"{col}_std"] == format_value(by_run[col]["std"])
     assert float(row["max_abs_err"]) == max(abs(float(row[f"err_{c}"])) for c in sweep.ENTRIES)
@@ -133,8 +135,8 @@ def test_errors_are_against_references_yaml(tmp_path: Path) -> None:
     refs = load_references(REFS)
     (row,) = run_sweep(load_space(_space(tmp_path, SHORT)))
     for col, label in (("cen", "CEN"), ("dec", "DEC"), ("coo_a", "COO(a)"), ("coo_b", "COO(b)")):
-        value = float(format_value(row[col]))
-        assert row[f"err_{col}"] == (value - refs[label].value) / refs[label].value
+        assert row[f"err_{col}"] == (row[col] - refs[label].value) / refs[label].value
+    assert row["max_abs_err"] == max(abs(row[f"err_{c}"]) for c in sweep.ENTRIES)
 
 
 # ---------------------------------------------------------------- sharing inside a batch

@@ -18,7 +18,7 @@ parameter (file order), and then decoded, deterministically, point by point:
 * a float range: ``low + u (high - low)``, or ``low (high / low)^u`` if
   ``log``.
 
-Decoded floats are rounded to 12 significant digits, the precision at which
+Decoded floats are rounded to 6 significant digits, the precision at which
 the sweep writes them, so a row of ``points.csv`` is exactly the point that ran.
 A grid puts each level at the centre of its bin, ``(j + 0.5) / n``.
 
@@ -45,6 +45,7 @@ import yaml
 from numpy.typing import NDArray
 
 from coal.config import Config, ConfigError, load_config, load_schema, validate_mapping
+from coal.study.precision import DIGITS as PRECISION_DIGITS
 
 __all__ = [
     "DERIVED",
@@ -79,8 +80,9 @@ _TOP_KEYS = frozenset(
     }
 )
 _RANGE_KEYS = frozenset({"low", "high", "log", "integer"})
-#: Significant digits of every decoded float (the sweep's output precision).
-DIGITS = 12
+#: Significant digits of every decoded float: the precision at which the sweep writes
+#: them (:data:`coal.study.precision.DIGITS`), so a written row is the point that ran.
+DIGITS = PRECISION_DIGITS
 
 
 class SpaceError(ValueError):

@@ -12,8 +12,8 @@ design's order, with the columns :data:`COLUMNS`:
   ``pairing_seeds`` when ``pairing: random``, the single run otherwise, as in
   the main pipeline's Table I;
 * ``coo_a_std, coo_b_std``: the seed spread (ddof = 1; 0 for one run);
-* ``err_*``: ``(value - paper) / paper`` against ``references.yaml``, computed
-  from the cost as written; ``max_abs_err``: the largest ``|err_*|``;
+* ``err_*``: ``(value - paper) / paper`` against ``references.yaml``;
+  ``max_abs_err``: the largest ``|err_*|``;
 * ``claim_1 ... claim_7``: each claim's signed margin (positive: it holds),
   from :mod:`coal.study.claims`; the trajectory claims read the runs at the
   point's ``seed``, CIR is run at that seed only (its trajectories are the
@@ -25,8 +25,10 @@ design's order, with the columns :data:`COLUMNS`:
   the column is left empty, so that the results file is byte-identical from
   run to run (the workflow does this).
 
-Floats are written with 12 significant digits, which absorbs cross-machine
-rounding of the last bits, so the CSV is byte-stable.
+Floats are written at the committed artifacts' precision
+(:mod:`coal.study.precision`: 6 significant digits, magnitudes below 1e-12 as
+0), three decades above the differences measured between machines' BLAS
+kernels, so the CSV is byte-stable.
 
 A batch shares, between its points, the import, one
 :class:`~coal.simulate.ControllerBank` per distinct MPC data
@@ -56,6 +58,7 @@ from coal.config import Config, ConfigError, load_schema
 from coal.mpc import SolverError
 from coal.results import SimulationResult, atomic_write_text
 from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.study import precision
 from coal.study.space import Space, SpaceError, load_space
 
 __all__ = [
@@ -76,8 +79,8 @@ __all__ = [
     "run_sweep",
 ]
 
-#: Significant digits of every float written.
-DIGITS = 12
+#: Significant digits of every float written (:data:`coal.study.precision.DIGITS`).
+DIGITS = precision.DIGITS
 CLAIM_IDS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7)
 CONFIG_KEYS: tuple[str, ...] = tuple(load_schema()["properties"])
 #: Table I's entries: column name -> (label in references.yaml, scheme, cost index).
@@ -139,15 +142,11 @@ def format_value(value: Any) -> str:
     if isinstance(value, int | np.integer):
         return str(int(value))
     if isinstance(value, float | np.floating):
-        v = float(value)
+        v = precision.rounded(float(value), DIGITS)  # also: rounding-level values are 0
         if math.isnan(v):
             return "nan"
         return f"{v:.{DIGITS}g}"
     return str(value)
-
-
-def _round(v: float) -> float:
-    return float(format_value(v)) if math.isfinite(v) else v
 
 
 # ---------------------------------------------------------------- one batch
@@ -318,12 +317,12 @@ def evaluate_point(config: Config, batch: Batch) -> dict[str, Any]:
 
 
 def _errors(row: dict[str, Any], batch: Batch) -> None:
-    """Relative errors from the costs as they are written (so they are byte-stable too)."""
+    """Relative errors against the paper, from the unrounded costs (rounded when written)."""
     errs = []
     for col, paper in batch.paper.items():
         v = row[col]
         if math.isfinite(v):
-            row[f"err_{col}"] = (_round(v) - paper) / paper
+            row[f"err_{col}"] = (v - paper) / paper
             errs.append(abs(row[f"err_{col}"]))
     if len(errs) == len(batch.paper):
         row["max_abs_err"] = max(errs)
