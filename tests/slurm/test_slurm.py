@@ -62,13 +62,19 @@ SLURM = [
 _ROBUSTNESS = bool(
     re.search(r'^include: "workflow/rules/robustness.smk"', (REPO / "Snakefile").read_text(), re.M)
 )
+#: The faults' workflow: Table I's runs and table, over 12 steps. It keeps the
+#: grouping of the full pipeline (two groups of runs, then one more job) at a
+#: fraction of its time.
+FAULTS = ["results/table1.json", "--config", "steps=12"]
+
 #: name -> snakemake targets and config. Once the Snakefile includes the sweep
 #: (issue 10), the byte comparison runs Table I and the smoke sweep together:
 #: the sweep's analysis needs Table I's claims anyway. Chunks of 2 points make
 #: the smoke preset's 8 points 4 chunks, grouped into one SLURM job as a big
-#: preset's are. The faults run Table I alone.
+#: preset's are.
 PIPELINES = {
     "table1": [],
+    "faults": FAULTS,
     "table1+robustness_smoke": [
         "all",
         "robustness",
@@ -340,12 +346,12 @@ def test_slurm_run_is_byte_identical_to_a_local_run(
 def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
     reference: Callable[[str], dict[str, str]], tmp_path: Path
 ) -> None:
-    expected = reference("table1")
+    expected = reference("faults")
     root = _copy_repo(tmp_path / "scancel" / "repo")
     log = tmp_path / "scancel.log"
     # No automatic retry, so that the cancelled job surfaces as a failure
     # (the profile's `retries: 1` would resubmit it within the same run).
-    proc = _popen(root, log, *SLURM, "--retries", "0")
+    proc = _popen(root, log, *FAULTS, *SLURM, "--retries", "0")
     run_id = _wait_for("the SLURM run ID", lambda: _run_id(log), proc)
     victim = _wait_for(
         "a running SLURM job",
@@ -366,7 +372,7 @@ def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
     assert re.search(reported, out), out[-4000:]
     assert f"*** JOB {victim} ON" in Path(slurm_log).read_text()
     assert "CANCELLED" in Path(slurm_log).read_text()
-    rerun, _ = _snakemake(root, *SLURM, check=True)
+    rerun, _ = _snakemake(root, *FAULTS, *SLURM, check=True)
     differences = _differences(expected, _digests(root))
     _record(
         "fault.scancel",
@@ -380,18 +386,18 @@ def test_scancel_of_a_running_job_is_reported_and_a_rerun_completes_identically(
     )
     assert _submitted(rerun.stdout), "the rerun submitted nothing"
     assert not differences, differences
-    dry, _ = _snakemake(root, "-n", *SLURM)
+    dry, _ = _snakemake(root, "-n", *FAULTS, *SLURM)
     assert _planned_jobs(dry.stdout) == {}
 
 
 def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
     reference: Callable[[str], dict[str, str]], tmp_path: Path
 ) -> None:
-    expected = reference("table1")
+    expected = reference("faults")
     root = _copy_repo(tmp_path / "sigkill" / "repo")
     log = tmp_path / "sigkill.log"
     # Successful jobs keep their SLURM logs here: they say which jobs finished.
-    proc = _popen(root, log, *SLURM, "--slurm-keep-successful-logs")
+    proc = _popen(root, log, *FAULTS, *SLURM, "--slurm-keep-successful-logs")
     run_id = _wait_for("the SLURM run ID", lambda: _run_id(log), proc)
 
     def one_done_one_running() -> dict[str, str] | None:
@@ -416,10 +422,10 @@ def test_sigkilled_snakemake_resumes_without_resubmitting_finished_jobs(
         lambda: not {"RUNNING", "PENDING", "COMPLETING"} & set(_states(run_id).values()),
         seconds=120,
     )
-    locked, _ = _snakemake(root, *SLURM)
+    locked, _ = _snakemake(root, *FAULTS, *SLURM)
     assert locked.returncode != 0 and "locked" in locked.stdout.lower(), locked.stdout[-2000:]
     _snakemake(root, "--unlock", check=True)
-    rerun, _ = _snakemake(root, *SLURM, check=True)
+    rerun, _ = _snakemake(root, *FAULTS, *SLURM, check=True)
     rebuilt = _listed_outputs(rerun.stdout)
     total = sum(n for rule, n in _planned_jobs(log.read_text()).items() if rule != "all")
     rerun_jobs = sum(n for rule, n in _planned_jobs(rerun.stdout).items() if rule != "all")
