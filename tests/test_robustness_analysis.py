@@ -27,6 +27,7 @@ from SALib.sample import sobol as sobol_sample
 from scipy.stats import binomtest
 
 from coal.study import robustness as rb
+from coal.study.cli import main as study_cli
 from coal.study.tables import Reference
 
 REPO = Path(__file__).resolve().parents[1]
@@ -383,8 +384,9 @@ def test_readme_injection(tmp_path: Path) -> None:
     summary = tmp_path / "summary.md"
     summary.write_text("new block\n")
     stamp = tmp_path / "stamp.md"
-    args = ["readme", "--summary", str(summary), "--readme", str(readme), "--stamp", str(stamp)]
-    assert rb._main(args) == 0
+    args = ["readme", "--section", "robustness", "--table", str(summary), "--readme", str(readme),
+            "--stamp", str(stamp)]  # fmt: skip
+    assert study_cli(args) == 0
     assert readme.read_text() == f"# x\n\n{rb.README_START}\nnew block\n{rb.README_END}\n\nrest\n"
     assert stamp.read_text() == "new block\n"
 

@@ -73,7 +73,7 @@ rule robustness_readme:
     """Inject the laptop preset's summary.md between the README's robustness markers."""
     input:
         summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
-        sources=sources("coal.study.robustness"),
+        sources=sources("coal.study.cli", "coal.study.robustness"),
     output:
         stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
     log:
@@ -84,7 +84,7 @@ rule robustness_readme:
         python=PY,
         readme="README.md",
     shell:
-        "{params.python} -m coal.study.robustness readme --summary {input.summary:q} "
+        "{params.python} -m coal.study.cli readme --section robustness --table {input.summary:q} "
         "--readme {params.readme:q} --stamp {output.stamp:q} > {log:q} 2>&1"
 
 

@@ -45,8 +45,12 @@ def _parser() -> argparse.ArgumentParser:
     readme.add_argument("--table", required=True, help="Markdown file to inject")
     readme.add_argument("--readme", required=True, help="the README to update in place")
     readme.add_argument("--stamp", required=True, help="file that receives the injected block")
-    readme.add_argument("--start", default=None, help="start marker (default: Table I's)")
-    readme.add_argument("--end", default=None, help="end marker (default: Table I's)")
+    readme.add_argument(
+        "--section",
+        choices=("table1", "robustness"),
+        default="table1",
+        help="which generated README section: its markers",
+    )
     record = sub.add_parser("record", help="write a run's configuration record as JSON")
     record.add_argument("--record", required=True, help="the record, as JSON text")
     record.add_argument("--out", required=True, help="where to write it")
@@ -133,13 +137,14 @@ def _failed(args: argparse.Namespace) -> int:
 
 
 def _readme(args: argparse.Namespace) -> int:
-    from coal.study.tables import README_END, README_START, inject_markdown
+    from coal.study import robustness, tables
 
+    module = tables if args.section == "table1" else robustness
     block = Path(args.table).read_text()
     readme = Path(args.readme)
     try:
-        new = inject_markdown(
-            readme.read_text(), block, args.start or README_START, args.end or README_END
+        new = tables.inject_markdown(
+            readme.read_text(), block, module.README_START, module.README_END
         )
     except ValueError as exc:
         print(f"coal readme: error: {args.readme}: {exc}", file=sys.stderr)

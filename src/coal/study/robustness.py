@@ -1549,34 +1549,3 @@ def analyse(
         sens=sens,
         statements=statements,
     )
-
-
-def _main(argv: Sequence[str] | None = None) -> int:
-    """``python -m coal.study.robustness readme --summary S.md --readme README.md --stamp F``."""
-    import argparse
-    import sys
-
-    from coal.study.tables import inject_markdown
-
-    p = argparse.ArgumentParser(prog="python -m coal.study.robustness")
-    sub = p.add_subparsers(dest="command", required=True)
-    rd = sub.add_parser("readme", help="inject summary.md between the README's robustness markers")
-    rd.add_argument("--summary", required=True, help="results/robustness/laptop/summary.md")
-    rd.add_argument("--readme", required=True, help="the README to update in place")
-    rd.add_argument("--stamp", required=True, help="file that receives the injected block")
-    args = p.parse_args(argv)
-    block = Path(args.summary).read_text()
-    readme = Path(args.readme)
-    try:
-        new = inject_markdown(readme.read_text(), block, README_START, README_END)
-    except ValueError as exc:
-        print(f"coal.study.robustness: error: {args.readme}: {exc}", file=sys.stderr)
-        return 2
-    if new != readme.read_text():
-        atomic_write_text(readme, new)
-    atomic_write_text(args.stamp, block)
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(_main())
