@@ -237,6 +237,13 @@ def test_the_committed_notebooks_show_the_reference_configuration() -> None:
         assert "differs" not in executed, name
 
 
+def test_the_committed_figures_record_their_configuration() -> None:
+    for name in ("states", "coalitions"):
+        png = (REPO / f"figures/{name}.png").read_bytes()
+        assert b"Description\x00coal reference configuration" in png, name
+        assert b"(coal reference configuration)" in (REPO / f"figures/{name}.pdf").read_bytes()
+
+
 def test_outputs_that_change_from_run_to_run_are_not_committed() -> None:
     tracked = subprocess.run(
         ["git", "ls-files", "results", "figures"], cwd=REPO, capture_output=True, text=True
@@ -291,6 +298,8 @@ def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> No
     assert record["experiment"] == "small" and record["config"]["steps"] == 12
     assert set(record["differs"]) == {"steps", "pairing_seeds"}
     assert json.loads((out / "results/table1.json").read_text())["config"]["steps"] == 12
+    png = (out / "figures/states.png").read_bytes()
+    assert b"coal experiment small (experiments/small/): pairing_seeds=[0, 1], steps=12" in png
     executed = (out / "results/notebooks/fig_states.ipynb").read_text()
     assert "Configuration: experiment small" in executed and "| **steps** |" in executed
     # within the experiment a figure setting reruns no simulation; the notebooks show

@@ -261,16 +261,18 @@ def test_second_dry_run_has_nothing_to_do(full_run: Path) -> None:
 
 @pytest.mark.slow
 def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None:
-    (full_run / "src/coal/figures.py").touch()
+    (full_run / "src/coal/study/figures.py").touch()
     assert _planned_jobs(_snakemake(full_run, "-n")) == {
         "fig_states": 1,
         "fig_coalitions": 1,
+        "custom_network": 1,  # the tutorial draws with coal.study.figures too
         "all": 1,
     }
-    (full_run / "src/coal/check.py").touch()
+    (full_run / "src/coal/study/check.py").touch()
     assert set(_planned_jobs(_snakemake(full_run, "-n"))) == {
         "fig_states",
         "fig_coalitions",
+        "custom_network",
         "check",
         "all",
     }
@@ -304,7 +306,8 @@ def test_perturbed_result_fails_the_check_naming_the_entry(
         [
             PY,
             "-m",
-            "coal.study.check",
+            "coal.study.cli",
+            "check",
             "--table",
             str(tmp_path / "table1.json"),
             "--references",

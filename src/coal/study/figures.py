@@ -257,12 +257,27 @@ def _draw_snapshot(
     ax.axis("off")
 
 
-def save_figure(fig: Figure, png: str | Path, pdf: str | Path, dpi: int = 150) -> None:
-    """Save ``fig`` as PNG and PDF, atomically and byte-reproducibly, then close it."""
+def save_figure(
+    fig: Figure,
+    png: str | Path,
+    pdf: str | Path,
+    dpi: int = 150,
+    *,
+    description: str | None = None,
+) -> None:
+    """Save ``fig`` as PNG and PDF, atomically and byte-reproducibly, then close it.
+
+    ``description`` (e.g. :func:`coal.study.notebook.run_description`) is stored in
+    the files' metadata (PNG ``Description``, PDF ``Subject``), so that a figure says
+    which configuration produced it.
+    """
     try:
         for path, fmt in ((Path(png), "png"), (Path(pdf), "pdf")):
+            metadata: dict[str, str | None] = dict(_METADATA[fmt])
+            if description is not None:
+                metadata["Description" if fmt == "png" else "Subject"] = description
             buf = io.BytesIO()
-            fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
+            fig.savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
             atomic_write_bytes(path, buf.getvalue())
     finally:
         plt.close(fig)

@@ -31,6 +31,7 @@ __all__ = [
     "require_files",
     "require_int",
     "require_output",
+    "run_description",
 ]
 
 _RUNS = ("cen", "dec", "coo_a", "coo_b", "cir_a", "cir_b")
@@ -207,3 +208,18 @@ def configuration(config: Mapping[str, Any] | None, experiment: str | None = Non
         else:
             lines.append(f"| {key} | {_show(value)} | {_show(ref)} | |")
     return "\n".join(lines) + "\n"
+
+
+def run_description(config: Mapping[str, Any] | None, experiment: str | None = None) -> str:
+    """One line naming the configuration of a run, for a figure's metadata.
+
+    ``'coal reference configuration'``, or ``'coal experiment NAME (experiments/NAME/):
+    horizon=12, steps=30 differ from the reference'`` with each differing key and value.
+    """
+    reference = reference_config()
+    diff = differences(reference if config is None else config, reference)
+    if experiment is None and not diff:
+        return "coal reference configuration"
+    changed = ", ".join(f"{k}={json.dumps(v)}" for k, (v, _) in diff.items()) or "nothing"
+    where = f" (experiments/{experiment}/)" if experiment else ""
+    return f"coal experiment {experiment or ''}{where}: {changed} differ from the reference"
