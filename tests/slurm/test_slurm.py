@@ -62,10 +62,11 @@ SLURM = [
 _ROBUSTNESS = bool(
     re.search(r'^include: "workflow/rules/robustness.smk"', (REPO / "Snakefile").read_text(), re.M)
 )
-#: The faults' workflow: Table I's runs and table, over 12 steps. It keeps the
-#: grouping of the full pipeline (two groups of runs, then one more job) at a
-#: fraction of its time.
-FAULTS = ["results/table1.json", "--config", "steps=12"]
+#: The faults' workflow: Table I's runs and table (rule `table1`), over 12 steps
+#: (an experiment: its outputs go to experiments/<hash>/). It keeps the grouping
+#: of the full pipeline (two groups of runs, then one more job) at a fraction of
+#: its time.
+FAULTS = ["table1", "--config", "steps=12"]
 
 #: name -> snakemake targets and config. Once the Snakefile includes the sweep
 #: (issue 10), the byte comparison runs Table I and the smoke sweep together:
@@ -191,7 +192,8 @@ def _is_timing_or_log(path: Path) -> bool:
 
 def _outputs(root: Path) -> list[Path]:
     """Every file the workflow writes, except logs and timings."""
-    files = [p for d in ("results", "figures") for p in (root / d).rglob("*") if p.is_file()]
+    dirs = ("results", "figures", "experiments")
+    files = [p for d in dirs for p in (root / d).rglob("*") if p.is_file()]
     files.append(root / "README.md")  # rule `readme` injects Table I into it
     return sorted(p for p in files if not _is_timing_or_log(p.relative_to(root)))
 
@@ -279,6 +281,7 @@ def _record(key: str, value: object) -> None:
 def _reference(pipeline: str, base: Path) -> dict[str, str]:
     """Digests of a local ``snakemake -j2`` run of ``pipeline`` (computed once per session)."""
     if pipeline not in _REFERENCE:
+        shutil.rmtree(base / pipeline, ignore_errors=True)  # a failed earlier attempt
         root = _copy_repo(base / pipeline / "repo")
         proc, wall = _snakemake(root, "-j2", *PIPELINES[pipeline], check=True)
         _REFERENCE[pipeline] = _digests(root)
