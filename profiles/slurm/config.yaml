@@ -55,6 +55,7 @@ set-resources:
   check: {runtime: 2, mem_mb: 1000, cpus_per_task: 1}
   claims: {runtime: 2, mem_mb: 1000, cpus_per_task: 1}
   readme: {runtime: 2, mem_mb: 1000, cpus_per_task: 1}
+  run_config: {runtime: 2, mem_mb: 1000, cpus_per_task: 1}
   # the tutorial notebook: CEN, DEC and COO on a two-source network
   custom_network: {runtime: 5, mem_mb: 1000, cpus_per_task: 1}
   # the calibration notebook (not in the default target): minutes, 2 worker processes
@@ -71,8 +72,9 @@ set-resources:
 # to SLURM in batches. group-components is how many otherwise unconnected parts
 # of the DAG one group job may hold.
 #   table1_runs:   the 10 simulations, 5 per SLURM job (2 jobs, side by side)
-#   table1_report: notebooks (the tutorial's too), checks and README, 1 SLURM job
-#                  once the runs are in (5 otherwise unconnected parts)
+#   table1_report: notebooks (the tutorial's too), checks, the run's config record
+#                  and README, 1 SLURM job once the runs are in (6 otherwise
+#                  unconnected parts)
 #   sweep:         5 chunks of the robustness sweep per SLURM job (~15 min on the
 #                  laptop preset, where a chunk of 10 points takes 20-400 s, mean 170 s)
 #   sweep_report:  the merge of the chunks, the analysis notebook and (laptop) its
@@ -87,13 +89,14 @@ groups:
   claims: table1_report
   readme: table1_report
   custom_network: table1_report
+  run_config: table1_report
   sweep_chunk: sweep
   sweep_merge: sweep_report
   robustness_analysis: sweep_report
   robustness_readme: sweep_report
 group-components:
   table1_runs: 5
-  table1_report: 5
+  table1_report: 6
   sweep: 5
 
 # A job's outputs may appear on the submit host later than on the compute node
