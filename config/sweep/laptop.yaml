@@ -1,46 +1,48 @@
-# Laptop preset: Morris screening of every unstated parameter (issue 10).
-# `snakemake -j2 robustness` (<= 15 min on 2 cores): 10 trajectories of d + 1 points.
+# Laptop preset: Morris screening of every unstated parameter (issue 10), anchored.
+# `snakemake -j2 robustness` (<= 15 min on 2 cores): 14 trajectories of d + 1 = 10 points.
+#
+# Anchored: the state weight q and the pump bound follow from T through the calibration's
+# closed forms (DEC ~ 15 q 0.25^2 T; the pump brings the missing 4 units in over the share of
+# the run that CEN/DEC fixes), so CEN and DEC match Table I at every point and the question
+# is what the coalitional readings do. laptop_free.yaml screens q and the pump bound too.
 #
 # The bounds. Each range is meant to contain every reasonable reading of the paper
-# (Sec. V states none of these values); the reason for each bound is on its line.
-# Keys not listed keep their packaged default (grid_size 4, sampling_time 1,
-# setpoint 0.5, initial_state 0.25 are stated by the paper; polish is an implementation
+# (Sec. V states none of these values); the reason for each bound is on its line. The 6
+# Morris levels u = 0, 0.2, ..., 1 decode an integer range of n values to low + floor(u n)
+# (the last level capped at high): each range below is sized so that the calibrated reading
+# (Np 14, lifetime 6, T 50) is one of its levels. Keys not listed keep their packaged default (grid_size 4, sampling_time
+# 1, setpoint 0.5, initial_state 0.25 are stated by the paper; polish is an implementation
 # choice, seed is replaced by pairing_seeds).
 preset: laptop
-description: "Morris screening (10 trajectories) of the 11 unstated parameters, free mode."
+description: "Morris screening (14 trajectories) of the 9 unstated parameters left once q and the pump bound are anchored to T."
 method: morris
-samples: 10                 # trajectories: the issue's minimum for screening
-num_levels: 6               # 6 levels: a 2- or 3-level categorical then gets every level equally often
+samples: 14                 # trajectories: above the issue's minimum of 10
+num_levels: 6               # SALib wants an even number; 6 levels, see the ranges
 seed: 20150701
-mode: free                  # q and the pump bound are screened too (anchored: see full.yaml)
+mode: anchored              # q and the pump bound from T (closed forms); laptop_free.yaml samples them
 pairing_seeds: 10           # a random-pairing point is the mean over seeds 0-9 (the calibration's count)
 references: ../../references.yaml
 parameters:
-  # Np: 5 is below the grid's diameter (6 hops), so no MPC sees water reach the far corner;
-  # 25 is half the default run, past which the horizon covers the whole fill (~41 steps at T = 50
-  # from the first step on) and stops mattering. Calibrated: 14.
-  horizon: {low: 5, high: 25, integer: true}
-  # Lifetime: 1 dissolves a coalition at the step after it forms (the shortest the rule allows);
-  # 16 is a third of the run, beyond the 10 that already keeps coalitions to the end.
-  coalition_lifetime: {low: 1, high: 16, integer: true}
-  # Bargaining period: the paper's "in general multiple of the sample time": 1 (every step) to
-  # 5 (a tenth of the run, 4 bargaining rounds during the fill).
-  bargaining_period: {low: 1, high: 5, integer: true}
+  # Np: 6 is the grid's diameter (6 hops), below which no MPC sees water reach the far
+  # corner; 25 is half the default run, past which the horizon covers the whole fill (~41
+  # steps at T = 50) and stops mattering. Levels 6, 10, 14, 18, 22, 25; calibrated: 14.
+  horizon: {low: 6, high: 25, integer: true}
+  # Lifetime: 2 (a coalition acts at the step it forms and the next) to 11 steps, beyond the
+  # 10 that already keeps coalitions to the end of the default run. Levels 2, 4, 6, 8, 10, 11.
+  coalition_lifetime: {low: 2, high: 11, integer: true}
+  # Bargaining period: the paper's "in general multiple of the sample time": 1 (every step)
+  # to 4 (a bargaining round every 4 steps, 10 rounds during the fill).
+  bargaining_period: {low: 1, high: 4, integer: true}
   # Pairing: the paper does not say how players are paired; every rule the code has.
   pairing: [sequential, imbalance, random]
   # chi of a standing player in eq. (8): both readings of the paper.
   standing_chi: [zero, index]
   # Whether Table I's accumulated cost includes the chi paid: both readings.
   table_cost: [stage, stage_plus_chi]
-  # T: 30 steps leaves the pump (anchored) 24 steps to fill; 100 is twice the default, beyond
-  # which the tail after the fill only adds steady-state error. Fig. 1's axis is unlabeled.
-  steps: {low: 30, high: 100, integer: true}
-  # q: a decade either side of the closed form 998.4 (T = 50); contains the anchored value for
-  # every T above (499 at T = 100, 1664 at T = 30).
-  state_weight: {low: 100.0, high: 10000.0, log: true}
-  # Pump bound: 0.03 cannot bring the 4 missing units in even in 100 steps; 0.5 brings them in
-  # 8 steps (nearly unbounded). Contains the closed form for every T above (0.048-0.169).
-  source_max: {low: 0.03, high: 0.5, log: true}
+  # T: 26 steps leaves the pump 21 steps to fill; 85 is 1.7 times the default, beyond
+  # which the tail after the fill only adds steady-state error. Fig. 1's time axis is
+  # unlabeled. Levels 26, 38, 50, 62, 74, 85.
+  steps: {low: 26, high: 85, integer: true}
   # R: two decades either side of 1; against q ~ 1e3 a smaller R is negligible, and a larger
   # one makes moving water cost as much as the error it removes.
   input_weight: {low: 0.01, high: 100.0, log: true}
