@@ -25,7 +25,7 @@ from coal.study.tables import load_references
 
 REPO = Path(__file__).resolve().parents[1]
 SWEEP = REPO / "config" / "sweep"
-PRESETS = ("smoke", "laptop", "full")
+PRESETS = ("smoke", "laptop", "laptop_free", "full")
 SCHEMA = yaml.safe_load((REPO / "config" / "sweep.schema.yaml").read_text())
 REFS = str(REPO / "references.yaml")
 
@@ -55,18 +55,26 @@ def test_schema_lists_exactly_the_config_keys() -> None:
     assert names == list(load_schema()["properties"])
 
 
-def test_laptop_is_a_morris_screening_of_every_unstated_parameter() -> None:
-    space = load_space(SWEEP / "laptop.yaml")
-    required = {
-        "horizon", "coalition_lifetime", "bargaining_period", "pairing", "standing_chi",
-        "table_cost", "steps", "state_weight", "source_max", "input_weight", "input_max",
-    }  # fmt: skip
+#: The unstated parameters that issue 10 asks the study to cover.
+UNSTATED = {
+    "horizon", "coalition_lifetime", "bargaining_period", "pairing", "standing_chi",
+    "table_cost", "steps", "state_weight", "source_max", "input_weight", "input_max",
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("preset", ["laptop", "laptop_free"])
+def test_laptop_is_a_morris_screening_of_every_unstated_parameter(preset: str) -> None:
+    space = load_space(SWEEP / f"{preset}.yaml")
+    # anchored: q and the pump bound follow from steps, every other one is screened
+    required = UNSTATED - set(DERIVED) if space.mode == "anchored" else UNSTATED
     assert space.method == "morris" and space.samples >= 10
     assert required <= set(space.varying)
     assert len(space.pairing_seeds) >= 10
     assert space.n_points() == space.samples * (len(space.varying) + 1)
     points = space.points()
     assert {p["pairing"] for p in points} == {"sequential", "imbalance", "random"}
+    if space.mode == "anchored":
+        assert len({p["state_weight"] for p in points}) > 1  # derived, and it does vary
     # Morris: consecutive points of a trajectory differ in exactly one parameter
     d = len(space.varying)
     design = space.unit_design()
