@@ -268,12 +268,16 @@ def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None
         "custom_network": 1,  # the tutorial draws with coal.study.figures too
         "all": 1,
     }
+    # every rule that runs coal.study.cli depends on the modules its commands import
     (full_run / "src/coal/study/check.py").touch()
     assert set(_planned_jobs(_snakemake(full_run, "-n"))) == {
         "fig_states",
         "fig_coalitions",
         "custom_network",
         "check",
+        "claims",
+        "readme",
+        "run_config",
         "all",
     }
     (full_run / "src/coal/mpc.py").touch()
