@@ -28,6 +28,7 @@ from scipy.stats import binomtest
 
 from coal.study import robustness as rb
 from coal.study.cli import main as study_cli
+from coal.study.precision import DIGITS
 from coal.study.tables import Reference
 
 REPO = Path(__file__).resolve().parents[1]
@@ -345,7 +346,7 @@ def test_analyse_refuses_rows_out_of_design_order() -> None:
 # ---------------------------------------------------------------- the summary files
 
 
-def test_summary_is_byte_stable_at_12_digits(tmp_path: Path) -> None:
+def test_summary_is_byte_stable_at_the_committed_precision(tmp_path: Path) -> None:
     rows = [_row(i, margin=(-1) ** i / 3) for i in range(10)]
     pts = rb.Points.from_rows(rows)
     summary = rb.build_summary(pts, REFS, preset="t", method="grid", parameters=[], sens=None)
@@ -359,7 +360,8 @@ def test_summary_is_byte_stable_at_12_digits(tmp_path: Path) -> None:
     floats = re.findall(r"(?<![\w.])-?\d+\.\d+(?:e[-+]?\d+)?", text)
     assert floats, "the summary holds floats"
     digits = [len(re.sub(r"e.*|[-.]", "", f).lstrip("0")) for f in floats]
-    assert max(digits) <= 12 and max(digits) >= 10  # Wilson bounds are irrational
+    # Wilson bounds are irrational: they show that floats are cut at the committed precision
+    assert max(digits) == DIGITS
     data = json.loads(text)
     assert data["claims"]["claim_1"]["whole_space"]["n_holds"] == 5
 

@@ -10,19 +10,26 @@
 # figures/ and the README: those are the committed outputs, and a smoke run (the test
 # suite's) must not overwrite them. Any other preset keeps its figures next to its summary.
 
+#
+# The sweep's points depend only on the space file, so points.csv is read from the shared
+# results/robustness/<preset>/; the analysis writes under out() like every other rule, so an
+# experiment (a changed configuration) never touches the reference, and only the reference
+# run injects the README.
+
 ROBUSTNESS_PRESET = str(config.get("sweep", "laptop"))
 ROBUSTNESS_COMMITTED = "laptop"  # the preset whose outputs are committed and shown in the README
 _RB_DIR = f"results/robustness/{ROBUSTNESS_PRESET}"
 _RB_FIGS = "figures" if ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED else f"{_RB_DIR}/figures"
 ROBUSTNESS = {
-    "json": f"{_RB_DIR}/summary.json",
-    "md": f"{_RB_DIR}/summary.md",
-    "fig_space": f"{_RB_FIGS}/robustness_space.png",
-    "fig_claims": f"{_RB_FIGS}/robustness_claims.png",
-    "fig_sensitivity": f"{_RB_FIGS}/sensitivity.png",
-    "html": f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.html",
+    "json": out(f"{_RB_DIR}/summary.json"),
+    "md": out(f"{_RB_DIR}/summary.md"),
+    "fig_space": out(f"{_RB_FIGS}/robustness_space.png"),
+    "fig_claims": out(f"{_RB_FIGS}/robustness_claims.png"),
+    "fig_sensitivity": out(f"{_RB_FIGS}/sensitivity.png"),
+    "html": out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.html"),
 }
 ROBUSTNESS_README_STAMP = f"{_RB_DIR}/summary.readme.md"
+_RB_INJECTS = IS_REFERENCE and ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED
 
 
 rule robustness_analysis:
@@ -32,7 +39,7 @@ rule robustness_analysis:
         points=f"{_RB_DIR}/points.csv",
         space=f"config/sweep/{ROBUSTNESS_PRESET}.yaml",
         references=REFERENCES,
-        claims="results/claims.json",
+        claims=out("results/claims.json"),
         sources=notebook_sources("notebooks/robustness.ipynb"),
         renderer=RENDERER,
     output:
@@ -49,16 +56,16 @@ rule robustness_analysis:
             ),
         },
     log:
-        notebook=f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.ipynb",
-        stderr=f"results/logs/robustness_{ROBUSTNESS_PRESET}.log",
+        notebook=out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.ipynb"),
+        stderr=out(f"results/logs/robustness_{ROBUSTNESS_PRESET}.log"),
     benchmark:
-        f"results/benchmarks/rules/robustness_analysis_{ROBUSTNESS_PRESET}.tsv"
+        out(f"results/logs/benchmarks/robustness_analysis_{ROBUSTNESS_PRESET}.tsv")
     params:
         parameters=papermill_args(
             points=f"{_RB_DIR}/points.csv",
             space=f"config/sweep/{ROBUSTNESS_PRESET}.yaml",
             references=REFERENCES,
-            claims="results/claims.json",
+            claims=out("results/claims.json"),
             out_json=ROBUSTNESS["json"],
             out_md=ROBUSTNESS["md"],
             fig_space=ROBUSTNESS["fig_space"],
@@ -69,27 +76,29 @@ rule robustness_analysis:
         NOTEBOOK_SHELL
 
 
-rule robustness_readme:
-    """Inject the laptop preset's summary.md between the README's robustness markers."""
-    input:
-        summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
-        sources=sources("coal.study.cli", "coal.study.robustness"),
-    output:
-        stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
-    log:
-        "results/logs/robustness_readme.log",
-    benchmark:
-        "results/benchmarks/rules/robustness_readme.tsv"
-    params:
-        python=PY,
-        readme="README.md",
-    shell:
-        "{params.python} -m coal.study.cli readme --section robustness --table {input.summary:q} "
-        "--readme {params.readme:q} --stamp {output.stamp:q} > {log:q} 2>&1"
+if _RB_INJECTS:
+
+    rule robustness_readme:
+        """Inject the laptop preset's summary.md between the README's robustness markers."""
+        input:
+            summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
+            sources=sources("coal.study.cli", "coal.study.robustness"),
+        output:
+            stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
+        log:
+            out("results/logs/robustness_readme.log"),
+        benchmark:
+            out("results/logs/benchmarks/robustness_readme.tsv")
+        params:
+            python=PY,
+            readme="README.md",
+        shell:
+            "{params.python} -m coal.study.cli readme --section robustness --table {input.summary:q} "
+            "--readme {params.readme:q} --stamp {output.stamp:q} > {log:q} 2>&1"
 
 
 rule robustness:
     """Target: the robustness study of the preset `--config sweep=...` (default: laptop)."""
     input:
         *ROBUSTNESS.values(),
-        *([ROBUSTNESS_README_STAMP] if ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED else []),
+        *([ROBUSTNESS_README_STAMP] if _RB_INJECTS else []),

@@ -41,11 +41,7 @@ from dataclasses import asdict, dataclass, field
 from decimal import Decimal
 from pathlib import Path
 from statistics import NormalDist
-from typing import TYPE_CHECKING, Any, Protocol
-
-import matplotlib
-
-matplotlib.use("Agg")
+from typing import Any, Protocol
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -53,9 +49,8 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from coal.results import atomic_write_bytes, atomic_write_text
-
-if TYPE_CHECKING:
-    from coal.study.tables import Reference
+from coal.study.precision import rounded
+from coal.study.tables import Reference
 
 __all__ = [
     "ALPHA",
@@ -113,6 +108,13 @@ __all__ = [
 #: The looser consistency tolerance: every Table I entry within 1 % of the paper
 #: (the issue's definition; twice the 0.5 % that the calibrated point achieves).
 RELATIVE_TOL = 0.01
+#: The *near* set: every Table I entry within 5 %. Not a match to Table I, but the
+#: readings a replicator would still call close: the calibration's own neighbours miss
+#: by this much (one lifetime step moves COO(a) by 1.8 points, Np +1 by 2.4 points, the
+#: random-pairing seed spread is 2 %), so a claim that fails here fails within a few
+#: steps of the readings that match. The verdicts fall back to it when the 1 % set is
+#: smaller than :data:`MIN_SET_SIZE`, and say so.
+NEAR_TOL = 0.05
 #: Table I prints three significant digits (1.40, 4.68, 1.51, 1.46 · 10⁴).
 PRINTED_DIGITS = 3
 #: Confidence level of every interval (Wilson, SALib's bootstrap).
@@ -298,9 +300,9 @@ def tolerance_intervals(
     Returns
     -------
     dict
-        ``{"within_1pct": {label: (low, high)}, "printed": {label: (low, high)}}``
-        in cost units, for the labels of :data:`TABLE1_COLUMNS`, computed from
-        the published values in ``references``.
+        ``{"within_1pct": ..., "printed": ..., "within_5pct": ...}``, each
+        ``{label: (low, high)}`` in cost units, for the labels of
+        :data:`TABLE1_COLUMNS`, computed from the published values in ``references``.
 
     """
     missing = [k for k in TABLE1_COLUMNS if k not in references]
@@ -312,6 +314,10 @@ def tolerance_intervals(
             for k in TABLE1_COLUMNS
         },
         "printed": {k: printed_interval(references[k].value) for k in TABLE1_COLUMNS},
+        "within_5pct": {
+            k: (references[k].value * (1 - NEAR_TOL), references[k].value * (1 + NEAR_TOL))
+            for k in TABLE1_COLUMNS
+        },
     }
 
 
@@ -328,7 +334,7 @@ def in_intervals(points: Points, intervals: Mapping[str, tuple[float, float]]) -
 def consistent_masks(
     points: Points, references: Mapping[str, Reference]
 ) -> dict[str, NDArray[np.bool_]]:
-    """Return the consistent sets: ``{"within_1pct": mask, "printed": mask}``."""
+    """Return the consistent sets and the near one: ``{"within_1pct": mask, ...}``."""
     return {k: in_intervals(points, iv) for k, iv in tolerance_intervals(references).items()}
 
 
@@ -857,6 +863,7 @@ def verdicts(
     parameters: Sequence[str],
     sens: Mapping[str, Sensitivity] | None,
     statements: Mapping[str, str] | None = None,
+    near: NDArray[np.bool_] | None = None,
 ) -> list[ClaimVerdict]:
     """Return the verdict on each claim, computed on the consistent set ``consistent``.
 
@@ -872,14 +879,20 @@ def verdicts(
         :func:`sensitivity` output, or ``None``.
     statements
         Claim column -> the paper's claim in words.
+    near
+        The near set (Table I within :data:`NEAR_TOL`), used when the consistent
+        set has fewer than :data:`MIN_SET_SIZE` points; then the whole space.
 
     """
     statements = statements or {}
     out = []
     for claim in CLAIMS:
         f_set = claim_fraction(points, claim, consistent)
+        f_near = claim_fraction(points, claim, near) if near is not None else None
         if f_set.n_evaluated >= MIN_SET_SIZE:
             basis, frac, mask = "1 % consistent set", f_set, consistent
+        elif f_near is not None and near is not None and f_near.n_evaluated >= MIN_SET_SIZE:
+            basis, frac, mask = "near set (Table I within 5 %)", f_near, near
         else:
             everywhere = np.ones(len(points), dtype=bool)
             basis, frac, mask = "whole space", claim_fraction(points, claim), everywhere
@@ -984,9 +997,15 @@ def closest_point(points: Points) -> tuple[int, float] | None:
 
 
 def pinning_text(
-    pins: Sequence[Pinning], n_set: int, closest: tuple[int, float] | None = None
+    pins: Sequence[Pinning],
+    n_set: int,
+    closest: tuple[int, float] | None = None,
+    tol: float = RELATIVE_TOL,
 ) -> str:
-    """Say in one sentence what Table I pins down, from :func:`pinning` of every parameter."""
+    """Say in one sentence what Table I pins down, from :func:`pinning` of every parameter.
+
+    ``pins`` are computed on the set of points within ``tol`` of every Table I entry.
+    """
     if n_set < MIN_SET_SIZE:
         near = (
             ""
@@ -995,7 +1014,7 @@ def pinning_text(
         )
         many = "No point reproduces" if n_set == 0 else f"Only {n_set} point(s) reproduce"
         return (
-            f"{many} Table I within {100 * RELATIVE_TOL:g} %: too few (fewer than "
+            f"{many} Table I within {100 * tol:g} %: too few (fewer than "
             f"{MIN_SET_SIZE}) to tell which parameters Table I pins down.{near}"
         )
     groups = {
@@ -1012,7 +1031,7 @@ def pinning_text(
         )
         if groups[key]
     ]
-    return f"Table I (the {n_set} points within {100 * RELATIVE_TOL:g} %) " + "; ".join(parts) + "."
+    return f"Table I (the {n_set} points within {100 * tol:g} %) " + "; ".join(parts) + "."
 
 
 def influence_text(ranked: Sequence[tuple[str, float]], method: str, top: int = 3) -> str:
@@ -1070,7 +1089,9 @@ def build_summary(
     failures: dict[str, int] = {}
     for s in status[~points.ok].tolist():
         failures[str(s)] = failures.get(str(s), 0) + 1
-    v = verdicts(points, masks["within_1pct"], parameters, sens, statements)
+    v = verdicts(
+        points, masks["within_1pct"], parameters, sens, statements, near=masks["within_5pct"]
+    )
     pins = {k: [pinning(points, p, m) for p in varying] for k, m in masks.items()}
     ranked = influence(sens)
     closest = closest_point(points)
@@ -1084,6 +1105,7 @@ def build_summary(
         "parameters": list(parameters),
         "thresholds": {
             "relative_tol": RELATIVE_TOL,
+            "near_tol": NEAR_TOL,
             "printed_digits": PRINTED_DIGITS,
             "confidence": CONFIDENCE,
             "robust_lower": ROBUST_LOWER,
@@ -1113,6 +1135,7 @@ def build_summary(
         "verdicts": [asdict(x) for x in v],
         "findings": [
             pinning_text(pins["within_1pct"], int(masks["within_1pct"].sum()), closest),
+            pinning_text(pins["within_5pct"], int(masks["within_5pct"].sum()), closest, NEAR_TOL),
             influence_text(ranked, method),
         ],
         "verdict": [x.sentence for x in v],
@@ -1120,10 +1143,10 @@ def build_summary(
 
 
 def _clean(x: Any) -> Any:
-    """Floats at 12 significant digits (byte-stable across platforms), NaN -> null."""
+    """Floats at the committed precision (:mod:`coal.study.precision`), NaN -> null."""
     if isinstance(x, float | np.floating):
         f = float(x)
-        return None if not math.isfinite(f) else float(f"{f:.12g}")
+        return None if not math.isfinite(f) else rounded(f)
     if isinstance(x, np.integer | np.bool_):
         return x.item()
     if isinstance(x, Mapping):
@@ -1135,9 +1158,12 @@ def _clean(x: Any) -> Any:
 
 _SET_NAMES = {
     "whole_space": "whole space",
+    "within_5pct": "near: Table I within 5 %",
     "within_1pct": "Table I within 1 %",
     "printed": "Table I at printed precision",
 }
+#: The sets of the claims table and figure, from the widest to the narrowest.
+_SETS = ("whole_space", "within_5pct", "within_1pct", "printed")
 
 
 def _interval(f: Mapping[str, Any]) -> str:
@@ -1156,6 +1182,8 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
     s = summary
     n = s["n_points"]
     cs = s["consistent_set"]
+    # which parameters Table I pins: on the 1 % set, or on the near set when that is too small
+    pin_set = "within_1pct" if cs["within_1pct"]["n"] >= MIN_SET_SIZE else "within_5pct"
     fails = ", ".join(f"{v} × {k}" for k, v in s["failures"].items())
     lines = [
         f"Preset `{s['preset']}`: {n} points ({s['method']} design over "
@@ -1165,12 +1193,14 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
         f"**The consistent set.** {cs['within_1pct']['n']} of {n} points reproduce all four "
         f"Table I entries within {100 * s['thresholds']['relative_tol']:g} %, and "
         f"{cs['printed']['n']} at the printed precision (every entry rounds to the printed "
-        f"{s['thresholds']['printed_digits']} digits).",
+        f"{s['thresholds']['printed_digits']} digits); {cs['within_5pct']['n']} are near it "
+        f"(every entry within {100 * s['thresholds']['near_tol']:g} %).",
         "",
-        "| Parameter | Whole space | Inside the 1 % set | Distance (KS/TV) | p | Table I |",
+        f"| Parameter | Whole space | Inside the {_SET_NAMES[pin_set]} set | Distance (KS/TV) "
+        "| p | Table I |",
         "|---|---|---|---:|---:|---|",
     ]
-    for p in s["pinning"]["within_1pct"]:
+    for p in s["pinning"][pin_set]:
         if p["ordered"]:
             whole = f"{_fmt_level(p['whole'][0])} – {_fmt_level(p['whole'][1])}"
             inside = (
@@ -1191,13 +1221,11 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
         "**The claims.** Points where the claim's margin is positive, with 95 % Wilson intervals; "
         "failed runs are counted apart, not dropped.",
         "",
-        "| Claim | "
-        + " | ".join(_SET_NAMES[k] for k in ("whole_space", "within_1pct", "printed"))
-        + " |",
-        "|---|---|---|---|",
+        "| Claim | " + " | ".join(_SET_NAMES[k] for k in _SETS) + " |",
+        "|---|" + "---|" * len(_SETS),
     ]
     for c in CLAIMS:
-        cells = [_interval(s["claims"][c][k]) for k in ("whole_space", "within_1pct", "printed")]
+        cells = [_interval(s["claims"][c][k]) for k in _SETS]
         lines.append(f"| {c.split('_')[1]} | " + " | ".join(cells) + " |")
     sens = s["sensitivity"]
     lines += ["", "**Sensitivity.**"]
@@ -1353,15 +1381,15 @@ def plot_consistent_set(
 def plot_claims(summary: Mapping[str, Any]) -> Figure:
     """Per-claim fraction of points where it holds, with Wilson intervals, by set."""
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    sets = ("whole_space", "within_1pct", "printed")
-    width = 0.26
+    sets = _SETS
+    width = 0.2
     for k, name in enumerate(sets):
         xs, fr, lo, hi = [], [], [], []
         for i, c in enumerate(CLAIMS):
             f = summary["claims"][c][name]
             if not f["n_evaluated"]:
                 continue
-            xs.append(i + (k - 1) * width)
+            xs.append(i + (k - 1.5) * width)
             fr.append(f["fraction"])
             lo.append(f["fraction"] - f["low"])
             hi.append(f["high"] - f["fraction"])
