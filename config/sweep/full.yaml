@@ -1,8 +1,9 @@
 # Full preset: first-order and total Sobol indices (Saltelli design, SALib.sample.sobol)
 # of every unstated parameter, for a cluster (`--profile profiles/slurm`). Do not run on
 # a laptop: N (d + 2) = 1024 x 11 = 11264 points, about 1.35e5 simulations (6 per point,
-# 24 with random pairing: 10 seeds of COO(a) and COO(b)); ~15 core-hours measured on the
-# laptop presets' per-point CPU time. On a cluster, pass e.g. --config sweep_chunk_size=50.
+# 24 with random pairing: 10 seeds of COO(a) and COO(b)); ~13-14 core-hours from the
+# laptop preset's CPU time per point (by pairing rule). On a cluster, pass e.g.
+# --config sweep_chunk_size=50.
 #
 # The same space as laptop.yaml (anchored: state_weight and source_max follow steps through
 # the calibration's closed forms), so Morris screening there and Sobol indices here describe
