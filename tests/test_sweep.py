@@ -242,9 +242,10 @@ def test_sweep_cli_and_module_accept_the_same_options() -> None:
     import argparse
 
     import coal.cli
+    from coal.study.cli import add_sweep_arguments
 
     mod = argparse.ArgumentParser()
-    sweep.add_run_arguments(mod)
+    add_sweep_arguments(mod)
     cli = coal.cli._parser()._subparsers._group_actions[0].choices["sweep"]  # type: ignore[union-attr]
     assert {a.dest for a in mod._actions} == {a.dest for a in cli._actions}
 

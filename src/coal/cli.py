@@ -96,27 +96,21 @@ def _parser() -> argparse.ArgumentParser:
         "--out", metavar="FILE", required=True, help="where to write the summary JSON"
     )
 
-    # -- coal sweep (robustness study; coal.study.sweep is imported only when it runs) --
     sub.add_parser(
         "keys",
         help="list the parameters that --set accepts, with their meaning",
         description="List every experiment parameter, its default and its meaning.",
     )
+    # -- coal sweep: the robustness study's batch runner (coal.study.cli, imported lazily) --
     sweep = sub.add_parser(
         "sweep",
         help="evaluate Table I and the claims at every point of a parameter space (CSV)",
         description="Evaluate the points of a space file (config/sweep/*.yaml) and write one "
-        "CSV row per point. Same as python -m coal.study.sweep run.",
+        "CSV row per point, in the design's order.",
     )
-    sweep.add_argument("--space", required=True, metavar="FILE", help="space YAML")
-    sweep.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
-    sweep_sel = sweep.add_mutually_exclusive_group()
-    sweep_sel.add_argument("--points", metavar="A:B", default=None, help="only points A..B-1")
-    sweep_sel.add_argument("--chunk", metavar="I/N", default=None, help="only chunk I of N")
-    sweep.add_argument(
-        "--timings", metavar="FILE.csv", default=None, help="write runtime_s here instead"
-    )
-    sweep.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    from coal.study.cli import add_sweep_arguments
+
+    add_sweep_arguments(sweep)
     return p
 
 
@@ -193,9 +187,9 @@ def _seeds(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     """``coal sweep``: lazily imports the study's batch runner (not needed by ``coal run``)."""
-    from coal.study.sweep import run_command
+    from coal.study.cli import sweep_run
 
-    return run_command(args)
+    return sweep_run(args)
 
 
 def _check_out(out: str) -> None:

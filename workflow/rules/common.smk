@@ -311,3 +311,53 @@ NOTEBOOK_SHELL = "\n".join(
         ">> {log.stderr:q} 2>&1",
     ]
 )
+
+
+# ---- the robustness sweep's chunks (rules in robustness.smk) -----------------------
+# The chunk list is computed by an input function, so a space file is read (and fully
+# validated, naming the bad key) only when its points.csv is requested: the default target
+# does not pay for it.
+
+SWEEP_DIR = "results/robustness/{preset}"
+SWEEP_SPACE = "config/sweep/{preset}.yaml"
+
+if not Path(SWEEP_SPACE.format(preset=config["sweep"])).is_file():
+    raise WorkflowError(
+        f"invalid configuration: sweep = {config['sweep']!r} is not allowed: no space file "
+        f"{SWEEP_SPACE.format(preset=config['sweep'])}; presets: "
+        + ", ".join(sorted(p.stem for p in Path("config/sweep").glob("*.yaml")))
+    )
+
+_SWEEP_SIZES = {}
+
+
+def sweep_n_points(preset):
+    """Number of points of a preset's design (the space is validated in full, once)."""
+    if preset not in _SWEEP_SIZES:
+        sys.path.insert(0, str(Path("src").resolve()))
+        try:
+            from coal.study.space import SpaceError, load_space
+
+            _SWEEP_SIZES[preset] = len(load_space(SWEEP_SPACE.format(preset=preset)).points())
+        except SpaceError as exc:
+            raise WorkflowError(f"invalid space file: {exc}") from None
+        finally:
+            sys.path.pop(0)
+    return _SWEEP_SIZES[preset]
+
+
+def sweep_ranges(preset):
+    """``(start, stop)`` of every chunk: consecutive points, ``sweep_chunk_size`` each."""
+    n, size = sweep_n_points(preset), int(config["sweep_chunk_size"])
+    return [(a, min(a + size, n)) for a in range(0, n, size)]
+
+
+def sweep_chunk_files(kind):
+    def files(wildcards):
+        suffix = {"rows": ".csv", "timings": ".timings.csv"}[kind]
+        return [
+            f"{SWEEP_DIR.format(preset=wildcards.preset)}/chunks/{a}-{b}{suffix}"
+            for a, b in sweep_ranges(wildcards.preset)
+        ]
+
+    return files

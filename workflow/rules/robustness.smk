@@ -9,57 +9,16 @@
 # consecutive points, each one job writing chunks/<start>-<stop>.csv atomically; a chunk
 # is named by its point range, so changing the chunk size never reuses a chunk of another
 # size. A killed run resumes: the finished chunks stay, only the others run again. The
-# merged points.csv depends only on the rows (sorted by point; every float at 12
-# significant digits), so it is byte-identical whatever the chunk size, -j, or
+# merged points.csv depends only on the rows (sorted by point; every float at 6
+# significant digits, coal.study.precision), so it is byte-identical whatever the chunk size, -j, or
 # interruptions. Wall times go to timings.csv, kept apart from the results.
 #
 # The chunk list is computed by an input function, so a space file is read (and fully
 # validated, naming the bad key) only when its points.csv is requested: the default target
 # does not pay for it.
 
-SWEEP_DIR = "results/robustness/{preset}"
-SWEEP_SPACE = "config/sweep/{preset}.yaml"
-
-if not Path(SWEEP_SPACE.format(preset=config["sweep"])).is_file():
-    raise WorkflowError(
-        f"invalid configuration: sweep = {config['sweep']!r} is not allowed: no space file "
-        f"{SWEEP_SPACE.format(preset=config['sweep'])}; presets: "
-        + ", ".join(sorted(p.stem for p in Path("config/sweep").glob("*.yaml")))
-    )
-
-_SWEEP_SIZES = {}
-
-
-def sweep_n_points(preset):
-    """Number of points of a preset's design (the space is validated in full, once)."""
-    if preset not in _SWEEP_SIZES:
-        sys.path.insert(0, str(Path("src").resolve()))
-        try:
-            from coal.study.space import SpaceError, load_space
-
-            _SWEEP_SIZES[preset] = len(load_space(SWEEP_SPACE.format(preset=preset)).points())
-        except SpaceError as exc:
-            raise WorkflowError(f"invalid space file: {exc}") from None
-        finally:
-            sys.path.pop(0)
-    return _SWEEP_SIZES[preset]
-
-
-def sweep_ranges(preset):
-    """``(start, stop)`` of every chunk: consecutive points, ``sweep_chunk_size`` each."""
-    n, size = sweep_n_points(preset), int(config["sweep_chunk_size"])
-    return [(a, min(a + size, n)) for a in range(0, n, size)]
-
-
-def sweep_chunk_files(kind):
-    def files(wildcards):
-        suffix = {"rows": ".csv", "timings": ".timings.csv"}[kind]
-        return [
-            f"{SWEEP_DIR.format(preset=wildcards.preset)}/chunks/{a}-{b}{suffix}"
-            for a, b in sweep_ranges(wildcards.preset)
-        ]
-
-    return files
+# SWEEP_DIR, SWEEP_SPACE and the chunk functions live in common.smk (Snakemake's lint
+# wants rules and functions in separate files).
 
 
 rule sweep_chunk:
@@ -67,7 +26,7 @@ rule sweep_chunk:
     input:
         space=SWEEP_SPACE,
         references=REFERENCES,
-        sources=sources("coal.study.sweep"),
+        sources=sources("coal.cli", "coal.study.cli", "coal.study.sweep"),
     output:
         csv=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.csv",
         timings=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.timings.csv",
@@ -87,7 +46,7 @@ rule sweep_chunk:
         start=r"\d+",
         stop=r"\d+",
     shell:
-        "{params.python} -m coal.study.sweep run --space {input.space:q} "
+        "{params.python} -m coal.cli sweep --space {input.space:q} "
         "--points {wildcards.start}:{wildcards.stop} --out {output.csv:q} "
         "--timings {output.timings:q} --no-progress > {log:q} 2>&1"
 
@@ -98,7 +57,7 @@ rule sweep_merge:
         space=SWEEP_SPACE,
         chunks=sweep_chunk_files("rows"),
         timings=sweep_chunk_files("timings"),
-        sources=sources("coal.study.sweep"),
+        sources=sources("coal.study.cli", "coal.study.sweep"),
     output:
         points=f"{SWEEP_DIR}/points.csv",
         timings=f"{SWEEP_DIR}/timings.csv",
@@ -109,6 +68,6 @@ rule sweep_merge:
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
     shell:
-        "{params.python} -m coal.study.sweep merge --space {input.space:q} "
+        "{params.python} -m coal.study.cli sweep-merge --space {input.space:q} "
         "--out {output.points:q} --timings-out {output.timings:q} "
         "--timings {input.timings:q} --chunks {input.chunks:q} > {log:q} 2>&1"

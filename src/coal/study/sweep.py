@@ -1,7 +1,7 @@
 """The batch runner of the robustness study: Table I and the claims at every point of a space.
 
 ``coal sweep --space config/sweep/laptop.yaml --out points.csv [--points A:B | --chunk I/N]``
-(or ``python -m coal.study.sweep run ...``) evaluates the points of a
+(its command line is in :mod:`coal.study.cli`) evaluates the points of a
 :class:`~coal.study.space.Space` and writes one CSV row per point, in the
 design's order, with the columns :data:`COLUMNS`:
 
@@ -40,13 +40,11 @@ only random pairing depends on the seed.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import inspect
 import io
 import math
-import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -54,12 +52,12 @@ from typing import Any
 
 import numpy as np
 
-from coal.config import Config, ConfigError, load_schema
+from coal.config import Config, load_schema
 from coal.mpc import SolverError
 from coal.results import SimulationResult, atomic_write_text
 from coal.simulate import ControllerBank, network_from_config, simulate
 from coal.study import precision
-from coal.study.space import Space, SpaceError, load_space
+from coal.study.space import Space, SpaceError
 
 __all__ = [
     "CLAIM_IDS",
@@ -71,7 +69,6 @@ __all__ = [
     "claim_margins",
     "evaluate_point",
     "format_value",
-    "main",
     "merge_chunks",
     "parse_selection",
     "read_rows",
@@ -474,83 +471,3 @@ def merge_chunks(
 
 
 # ---------------------------------------------------------------- command line
-
-
-def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """Add the options of ``coal sweep`` (shared with ``python -m coal.study.sweep run``)."""
-    p.add_argument("--space", required=True, metavar="FILE", help="space YAML (config/sweep/)")
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
-    sel = p.add_mutually_exclusive_group()
-    sel.add_argument("--points", metavar="A:B", default=None, help="only points A..B-1")
-    sel.add_argument("--chunk", metavar="I/N", default=None, help="only chunk I of N (0-based)")
-    p.add_argument(
-        "--timings",
-        metavar="FILE.csv",
-        default=None,
-        help="write runtime_s here and leave the column empty in --out (byte-stable results)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-
-
-def run_command(args: argparse.Namespace) -> int:
-    """``coal sweep``: evaluate the selected points and write them; returns the exit status."""
-    try:
-        space = load_space(args.space)
-        indices = parse_selection(space.n_points(), args.points, args.chunk)
-        for path in (args.out, args.timings):
-            if path is not None and Path(path).is_dir():
-                raise SpaceError(f"--out {path!r} is not allowed: it is a directory")
-    except (SpaceError, ConfigError, ValueError) as exc:
-        print(f"coal sweep: error: {exc}", file=sys.stderr)
-        return 2
-    t0 = time.perf_counter()
-    if sys.stderr.isatty() and not args.no_progress:
-        from tqdm import tqdm
-
-        with tqdm(total=len(indices), desc=f"sweep {space.preset}", unit="point") as bar:
-
-            def tick(_i: int) -> None:
-                bar.update()
-
-            rows = run_sweep(space, indices, tick)
-    else:
-        rows = run_sweep(space, indices)
-    try:
-        write_rows(rows, args.out, args.timings)
-    except OSError as exc:
-        print(f"coal sweep: error: cannot write {args.out!r}: {exc.strerror}", file=sys.stderr)
-        return 2
-    failed = sum(r["status"] != "ok" for r in rows)
-    print(
-        f"sweep {space.preset}: {len(rows)} points ({failed} failed) in "
-        f"{time.perf_counter() - t0:.1f} s -> {args.out}"
-    )
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m coal.study.sweep run ...`` (as ``coal sweep``) or ``merge ...``."""
-    parser = argparse.ArgumentParser(prog="python -m coal.study.sweep", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_run_arguments(sub.add_parser("run", help="evaluate points of a space (as coal sweep)"))
-    m = sub.add_parser("merge", help="merge chunk CSVs into one, in point order")
-    m.add_argument("--space", required=True, metavar="FILE", help="the space the chunks are of")
-    m.add_argument("--out", required=True, metavar="FILE.csv")
-    m.add_argument("--timings-out", default=None, metavar="FILE.csv")
-    m.add_argument("--timings", nargs="*", default=[], metavar="CHUNK_TIMINGS.csv")
-    m.add_argument("--chunks", nargs="+", required=True, metavar="CHUNK.csv")
-    args = parser.parse_args(argv)
-    if args.command == "run":
-        return run_command(args)
-    try:
-        n = load_space(args.space).n_points()
-        merge_chunks(args.chunks, args.out, n, args.timings, args.timings_out)
-    except (SpaceError, ValueError, OSError) as exc:
-        print(f"coal sweep merge: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"merged {len(args.chunks)} chunks, {n} points -> {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
