@@ -20,6 +20,12 @@ from hypothesis import HealthCheck, settings
 from coal import Config, SimulationResult, load_config, simulate
 from coal.network import FlowNetwork, grid_network
 
+# The SLURM tests (tests/slurm/) need a SLURM controller, which tests/slurm/cluster.sh
+# brings up, and take minutes: only `make test-slurm` (COAL_SLURM_TESTS=1) collects them.
+# (A second conftest.py in tests/slurm/ would shadow this one's `from conftest import`.)
+if os.environ.get("COAL_SLURM_TESTS") != "1":
+    collect_ignore = ["slurm"]
+
 settings.register_profile(
     "default",
     deadline=None,

@@ -2,7 +2,7 @@
 
 Run by ``make test-slurm``: ``tests/slurm/cluster.sh`` first makes sure that a
 controller answers (it starts a single-node SLURM on localhost when none does).
-Plain ``make test`` does not collect this file (see ``conftest.py``).
+Plain ``make test`` does not collect this file (see ``tests/conftest.py``).
 
 Every run happens in a temporary copy of the repository, with ``PYTHONPATH`` on
 the copy's ``src``, as in ``tests/test_workflow.py``. A run with
