@@ -713,7 +713,7 @@ def sensitivity(
 
     """
     # SALib ships no type information
-    from SALib.analyze import morris as morris_analyze  # type: ignore[import-untyped]
+    from SALib.analyze import morris as morris_analyze
     from SALib.analyze import sobol as sobol_analyze
 
     names = tuple(problem["names"])

@@ -249,7 +249,7 @@ class Space:
 
             return np.asarray(qmc.LatinHypercube(d, rng=self.seed).random(self.samples))
         if self.method == "morris":
-            from SALib.sample import morris  # type: ignore[import-untyped]
+            from SALib.sample import morris
 
             return np.asarray(
                 morris.sample(
