@@ -61,8 +61,8 @@ set-resources:
   # the calibration notebook (not in the default target): minutes, 2 worker processes
   calibration: {runtime: 60, mem_mb: 2000, cpus_per_task: 2}
   # The sweep (issue 10): a chunk is sweep_chunk_size points (10 by default) in one
-  # process, about 1 min on the laptop preset; the full preset's runs are longer
-  # (steps up to 100, horizon up to 25, 10 pairing seeds per random point).
+  # process: 36-320 s in the committed laptop run (-j2, load ~5); the full preset
+  # samples the same box. 15 min per chunk is 2.8x the slowest.
   sweep_chunk: {runtime: 15, mem_mb: 1000, cpus_per_task: 1}
   sweep_merge: {runtime: 5, mem_mb: 2000, cpus_per_task: 1}
   robustness_analysis: {runtime: 15, mem_mb: 2000, cpus_per_task: 1}
@@ -75,8 +75,9 @@ set-resources:
 #   table1_report: notebooks (the tutorial's too), checks, the run's config record
 #                  and README, 1 SLURM job once the runs are in (6 otherwise
 #                  unconnected parts)
-#   sweep:         5 chunks of the robustness sweep per SLURM job (~15 min on the
-#                  laptop preset, where a chunk of 10 points takes 20-400 s, mean 170 s)
+#   sweep:         5 chunks of the robustness sweep per SLURM job (~5 min: in the
+#                  laptop run a point took 4.3 CPU-s, a chunk of 10 points 36-320 s
+#                  of wall time at load ~5 on 2 cores)
 #   sweep_report:  the merge of the chunks, the analysis notebook and (laptop) its
 #                  README block, 1 SLURM job
 groups:
