@@ -242,7 +242,7 @@ def test_sweep_cli_and_module_accept_the_same_options() -> None:
     import argparse
 
     import coal.cli
-    from coal.study.cli import add_sweep_arguments
+    from coal.study.sweep_cli import add_sweep_arguments
 
     mod = argparse.ArgumentParser()
     add_sweep_arguments(mod)

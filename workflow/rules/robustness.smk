@@ -26,7 +26,7 @@ rule sweep_chunk:
     input:
         space=SWEEP_SPACE,
         references=REFERENCES,
-        sources=sources("coal.cli", "coal.study.cli", "coal.study.sweep"),
+        sources=sources("coal.cli", "coal.study.sweep_cli", "coal.study.sweep"),
     output:
         csv=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.csv",
         timings=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.timings.csv",
@@ -57,7 +57,7 @@ rule sweep_merge:
         space=SWEEP_SPACE,
         chunks=sweep_chunk_files("rows"),
         timings=sweep_chunk_files("timings"),
-        sources=sources("coal.study.cli", "coal.study.sweep"),
+        sources=sources("coal.study.sweep_cli", "coal.study.sweep"),
     output:
         points=f"{SWEEP_DIR}/points.csv",
         timings=f"{SWEEP_DIR}/timings.csv",
@@ -68,6 +68,6 @@ rule sweep_merge:
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
     shell:
-        "{params.python} -m coal.study.cli sweep-merge --space {input.space:q} "
+        "{params.python} -m coal.study.sweep_cli merge --space {input.space:q} "
         "--out {output.points:q} --timings-out {output.timings:q} "
         "--timings {input.timings:q} --chunks {input.chunks:q} > {log:q} 2>&1"
