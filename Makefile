@@ -71,10 +71,11 @@ report: $(READY)
 	$(BIN)/snakemake --report $(REPORT) $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
 		-- $(REPORT_TARGETS)
 
-# The API reference from the numpydoc docstrings; any Sphinx warning fails the build.
+# The user guide (MyST pages in docs/guide/, the tutorial from its committed outputs)
+# and the API reference from the numpydoc docstrings; any Sphinx warning fails the build.
 docs: $(READY)
 	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
-	@echo "API reference: docs/_build/html/index.html"
+	@echo "User guide and API reference: docs/_build/html/index.html"
 
 lint: $(READY)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts

@@ -125,16 +125,3 @@ def test_the_public_api_is_exported_from_coal() -> None:
 def test_simulate_given_a_dict_says_to_call_load_config() -> None:
     with pytest.raises(TypeError, match="load_config"):
         coal.simulate({"horizon": 12}, "cen")  # type: ignore[arg-type]
-
-
-def test_the_api_reference_builds_without_warnings(tmp_path: Path) -> None:
-    docs = SRC.parents[1] / "docs"
-    proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(docs),
-         str(tmp_path / "html")],
-        capture_output=True, text=True,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    api = (tmp_path / "html" / "api.html").read_text()
-    for name in ("simulate", "CoalitionalController", "make_step", "FlowNetwork", "from_links"):
-        assert name in api

@@ -192,30 +192,6 @@ def test_figure_levels_on_the_grid_absorb_the_measured_differences() -> None:
 # ---------------------------------------------------------------- the docs
 
 
-def test_readme_pairing_seeds_are_the_workflow_settings() -> None:
-    readme = (REPO / "README.md").read_text()
-    row = next(line for line in readme.splitlines() if line.startswith("| `pairing_seeds`"))
-    lo, hi = map(int, re.search(r"\| (\d+)–(\d+) \|", row).groups())  # type: ignore[union-attr]
-    seeds = yaml.safe_load((REPO / "config/workflow.yaml").read_text())["pairing_seeds"]
-    assert list(range(lo, hi + 1)) == seeds
-
-
-def test_readme_lists_only_rendered_notebooks_that_are_committed() -> None:
-    readme = (REPO / "README.md").read_text()
-    table = readme.split("| Notebook | Executed copy | Rendered | Writes |")[1].split("\n\n")[0]
-    tracked = set(
-        subprocess.run(
-            ["git", "ls-files", "results/notebooks"], cwd=REPO, capture_output=True, text=True
-        ).stdout.split()
-    )
-    rows = [line for line in table.splitlines() if line.startswith("| `notebooks/")]
-    assert len(rows) >= 4
-    for row in rows:
-        for cell in row.split("|")[2:4]:
-            path = re.search(r"`([^`]+)`", cell).group(1)  # type: ignore[union-attr]
-            assert path in tracked or "(not committed)" in cell, row
-
-
 def test_table1_notebook_says_how_coo_was_computed() -> None:
     source = json.loads((REPO / "notebooks/table1.ipynb").read_text())
     prose = "".join(source["cells"][0]["source"])

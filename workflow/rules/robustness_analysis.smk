@@ -91,7 +91,7 @@ if _RB_INJECTS:
             out("results/logs/benchmarks/robustness_readme.tsv")
         params:
             python=PY,
-            readme="README.md",
+            readme="docs/guide/robustness.md",
         shell:
             "{params.python} -m coal.study.cli readme --section robustness --table {input.summary:q} "
             "--readme {params.readme:q} --stamp {output.stamp:q} > {log:q} 2>&1"
