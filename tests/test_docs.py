@@ -246,10 +246,21 @@ def test_readme_keeps_the_census_markers() -> None:
 # ---------------------------------------------------------------- generated blocks
 
 
-def _rule_readme_param(rule_file: str, rule: str) -> str:
+def _rule_body(rule_file: str, rule: str) -> str:
     text = (REPO / "workflow" / "rules" / rule_file).read_text()
-    body = text.split(f"rule {rule}:")[1].split("\nrule ")[0]
-    return re.search(r'\breadme="([^"]+)"', body).group(1)  # type: ignore[union-attr]
+    return text.split(f"rule {rule}:")[1].split("\nrule ")[0]
+
+
+def _rule_readme_param(rule_file: str, rule: str) -> str:
+    """The page a readme rule injects into: its `readme=` param."""
+    return re.search(r'\breadme="([^"]+)"', _rule_body(rule_file, rule)).group(1)  # type: ignore[union-attr]
+
+
+def _rule_module(rule_file: str, rule: str) -> str:
+    """The module a readme rule runs (`-m MODULE readme`, or its `module=` param)."""
+    body = _rule_body(rule_file, rule)
+    found = re.search(r"-m ([\w.]+) readme", body) or re.search(r'module="([\w.]+) readme', body)
+    return found.group(1)  # type: ignore[union-attr]
 
 
 @pytest.mark.parametrize(
@@ -269,7 +280,7 @@ def test_generated_blocks_are_what_their_rules_inject(
     page = tmp_path / Path(target).name
     page.write_bytes((REPO / target).read_bytes())
     proc = subprocess.run(
-        [sys.executable, "-m", "coal.study.cli", "readme", "--section", section,
+        [sys.executable, "-m", _rule_module(rule_file, rule), "readme", "--section", section,
          "--table", str(REPO / source), "--readme", str(page), "--stamp", str(tmp_path / "s")],
         capture_output=True, text=True,
     )  # fmt: skip
