@@ -108,12 +108,16 @@ def missing_paths(text: str, base: Path) -> list[str]:
 def test_the_docs_build_without_warnings(tmp_path: Path) -> None:
     """`make docs`'s command: -W turns every Sphinx warning into a failure."""
     html = tmp_path / "html"
+    status = ["git", "status", "--porcelain", "--ignored=no", "--", "docs", "results", "figures"]
+    before = subprocess.run(status, cwd=REPO, capture_output=True, text=True).stdout
     proc = subprocess.run(
         [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
          str(REPO / "docs"), str(html)],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
+    # the build writes only into its output directory
+    assert subprocess.run(status, cwd=REPO, capture_output=True, text=True).stdout == before
     api = (html / "api.html").read_text()
     for name in ("simulate", "CoalitionalController", "make_step", "FlowNetwork", "from_links"):
         assert name in api
