@@ -182,6 +182,20 @@ def test_the_path_check_finds_what_is_missing() -> None:
     ]
 
 
+def tracker_references(text: str) -> list[str]:
+    """Mentions of an issue number: a tracker that a reader of the repository cannot see."""
+    return re.findall(r"(?:\b[Ii]ssue \d+|(?<![\w&])#\d+)\b", _FENCE.sub("", text))
+
+
+def test_no_page_points_to_the_issue_tracker() -> None:
+    assert tracker_references("The robustness study (issue 10) sweeps; see #12.") == [
+        "issue 10",
+        "#12",
+    ]
+    found = {doc.name: tracker_references(doc.read_text()) for doc in _documents()}
+    assert {name: refs for name, refs in found.items() if refs} == {}
+
+
 def test_readme_snippet_runs(capsys: pytest.CaptureFixture[str]) -> None:
     """The custom-network snippet, run as it is written except for a shorter run."""
     section = README.read_text().split("## Your own network")[1]
