@@ -136,8 +136,10 @@ def test_the_docs_build_without_warnings(tmp_path: Path) -> None:
     tutorial = (html / "tutorial" / "custom_network.html").read_text()
     assert printed and all(line in tutorial for line in printed)
     assert tutorial.count("<img") >= 2
+    # the robustness page carries the generated summary, and its figures
     robustness = (html / "guide" / "robustness.html").read_text()
-    assert "The verdict." in robustness and "robustness_claims.png" in robustness
+    summary = json.loads((REPO / "results/robustness/laptop/summary.json").read_text())
+    assert summary["findings"][0] in robustness and "robustness_claims.png" in robustness
 
 
 def test_make_docs_runs_the_same_command() -> None:
