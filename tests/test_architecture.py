@@ -86,6 +86,25 @@ def test_importing_coal_loads_neither_the_study_nor_cvxpy_nor_pyplot() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_a_default_simulation_loads_neither_cvxpy_nor_scipy_stats() -> None:
+    """The direct QP builder is the default: cvxpy (1.5 s, 1.1 s of it scipy.stats) never loads."""
+    code = (
+        "import sys, coal\n"
+        "r = coal.simulate(coal.load_config(overrides={'steps': 3}), 'coo', 'b')\n"
+        "assert r.solver['qp_solves'] > 0\n"
+        "bad = [m for m in sys.modules if m.startswith(('cvxpy', 'scipy.stats'))]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    # and the check sees them when they do load: the cvxpy backend pulls both in
+    loaded = subprocess.run(
+        [sys.executable, "-c", code.replace("'steps': 3", "'steps': 3, 'qp_backend': 'cvxpy'")],
+        capture_output=True,
+        text=True,
+    )
+    assert loaded.returncode != 0 and "cvxpy" in loaded.stderr
+
+
 def test_importing_figures_does_not_choose_a_backend() -> None:
     code = (
         "import matplotlib\n"

@@ -321,7 +321,7 @@ def test_problem_is_dpp(bounded3: FlowNetwork, nodes: tuple[int, ...]) -> None:
 
 
 def test_not_optimal_raises_solver_error(grid3: FlowNetwork) -> None:
-    mpc = _mpc(grid3, (1, 2), solver_settings={"max_iter": 1})
+    mpc = _mpc(grid3, (1, 2), solver_settings={"max_iter": 1}, active_set=False)
     with pytest.raises(SolverError) as info:
         mpc.solve(np.array([0.25, 0.9]))
     err = info.value

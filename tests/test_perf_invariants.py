@@ -1,8 +1,9 @@
 """Invariants behind the fast solve route (issue 5). Timing-free: benchmarks/ measures speed.
 
-* every distinct player costs at most one cvxpy compilation, counted at cvxpy itself;
+* every distinct player costs at most one QP build (direct, or a cvxpy compilation
+  counted at cvxpy itself);
 * no QP is solved twice in a step, and each step solves exactly the minimum;
-* the fast route (persistent Clarabel, ``update(b)``, polish) agrees with a fresh
+* the interior-point route (persistent Clarabel, ``update(b)``, polish) agrees with a fresh
   Clarabel call on the identical QP, with cvxpy's own route, and with itself
   whatever the compiled QP is shared with or what its caches held before;
 * the polished point does not depend on the interior-point answer it started from;
@@ -11,7 +12,7 @@
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, OrderedDict
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -20,6 +21,8 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
+import coal.mpc
+import coal.qp
 from coal import Config, SimulationResult, simulate
 from coal.mpc import PlayerMPC, clarabel_settings
 from coal.network import FlowNetwork, grid_network
@@ -36,7 +39,9 @@ def net() -> FlowNetwork:
 
 
 def _mpc(net: FlowNetwork, nodes: tuple[int, ...], **kw: Any) -> PlayerMPC:
-    return PlayerMPC(net, nodes, **{**WEIGHTS, **kw})  # type: ignore[arg-type]
+    """A player on the interior-point route (Clarabel + polish), whose invariants these are;
+    ``tests/test_activeset.py`` holds the active-set route's."""
+    return PlayerMPC(net, nodes, **{**WEIGHTS, "active_set": False, **kw})
 
 
 def _states(n: int, count: int = 6, seed: int = 5) -> Iterator[np.ndarray]:
@@ -54,24 +59,33 @@ PLAYERS = [(0,), (5,), (15,), (0, 1), (5, 6), (0, 1, 4, 5), tuple(range(8)), tup
 
 
 class CompileCounter:
-    """Counts calls of ``cvxpy.Problem.get_problem_data``, cvxpy's compilation."""
+    """Counts QP builds: ``cvxpy.Problem.get_problem_data`` (cvxpy's compilation) and
+    :func:`coal.qp.build_qp` as the MPC calls it."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
         self.calls = 0
         original = cp.Problem.get_problem_data
+        build = coal.qp.build_qp
 
         def counted(problem: cp.Problem, *args: Any, **kwargs: Any) -> Any:
             self.calls += 1
             return original(problem, *args, **kwargs)
 
+        def built(*args: Any, **kwargs: Any) -> Any:
+            self.calls += 1
+            return build(*args, **kwargs)
+
         monkeypatch.setattr(cp.Problem, "get_problem_data", counted)
+        monkeypatch.setattr(coal.mpc, "build_qp", built)
 
 
+@pytest.mark.parametrize("backend", ["direct", "cvxpy"])
 @pytest.mark.parametrize(("scheme", "cost"), [("dec", None), ("coo", "b"), ("cir", "a")])
 def test_each_distinct_player_compiles_at_most_once(
-    small: Config, scheme: str, cost: str | None, monkeypatch: pytest.MonkeyPatch
+    small: Config, scheme: str, cost: str | None, backend: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     counter = CompileCounter(monkeypatch)
+    small = small.replace(qp_backend=backend)
     bank = ControllerBank(network_from_config(small), small)
     r = simulate(small, scheme, cost, bank=bank)
     assert counter.calls == bank.n_compilations == r.solver["compilations"]
@@ -213,13 +227,13 @@ def test_merger_twins_in_a_bank_are_identical_to_separate_players(small: Config)
     r_bank = simulate(small, "coo", "b", bank=bank)
     assert bank.n_compilations < bank.n_players  # some players did share
     alone = ControllerBank(network_from_config(small), small)
-    alone._compiled = _NoSharing()  # type: ignore[assignment]
+    alone._compiled = _NoSharing()
     r_alone = simulate(small, "coo", "b", bank=alone)
     np.testing.assert_array_equal(r_bank.states, r_alone.states)
     assert [e.to_dict() for e in r_bank.events] == [e.to_dict() for e in r_alone.events]
 
 
-class _NoSharing(dict):  # type: ignore[type-arg]
+class _NoSharing(OrderedDict):  # type: ignore[type-arg]
     """A compiled-QP cache that never hits."""
 
     def get(self, key: Any, default: Any = None) -> Any:

@@ -2,12 +2,15 @@
 
 Players whose QPs are identical (same ``A_p``, ``B_p`` and bounds, e.g. two
 interior nodes, or two horizontal pairs in the same rows of the grid) share one
-cvxpy compilation and one Clarabel solver, so a distinct player costs at most
-one compilation. Within a step a player's solution is computed once and reused,
-so no QP is solved twice in a step. Optionally, solutions are also kept across
-steps and runs, keyed by the player and the exact bytes of its state: a batch
-of runs that revisit a state (CIR after COO, lifetimes that share a prefix)
-then never solves the same QP twice.
+QP build and its solvers, so a distinct player costs at most one compilation.
+The bank is bounded: it keeps the ``max_players`` most recently used players
+and compiled QPs, so that a long sweep (a random pairing meets a new coalition
+at almost every step) holds a bounded memory; an evicted player is rebuilt on
+its next use and gives the same plans. Within a step a player's solution is
+computed once and reused, so no QP is solved twice in a step. Optionally,
+solutions are also kept across steps and runs, keyed by the player and the
+exact bytes of its state: a batch of runs that revisit a state (CIR after COO,
+lifetimes that share a prefix) then never solves the same QP twice.
 """
 
 from __future__ import annotations
@@ -43,8 +46,19 @@ class ControllerBank:
         How many solutions to keep across steps and runs (least recently used
         dropped first); 0 keeps them for the current step only. A cached
         solution is returned for the same player and bit-identical state only.
+    max_players
+        How many players, and how many compiled QPs, to keep (least recently used
+        evicted first); ``None`` for no bound. Default :data:`MAX_PLAYERS`.
+    active_set
+        Let players take the hot-started active-set path (:mod:`coal.mpc`);
+        ``False`` is the reference interior-point path (Clarabel + polish).
 
     """
+
+    #: Default bound on the players and compiled QPs kept (see ``benchmarks/``: a
+    #: compiled player of the 4 x 4 grid costs well under 1 MB, so a bank stays within
+    #: tens of MB; the players of one step and its bargaining round always fit).
+    MAX_PLAYERS = 64
 
     #: Config keys that change the plant or a player's QP; the rest only drive the loop.
     MPC_KEYS = (
@@ -57,6 +71,7 @@ class ControllerBank:
         "input_weight",
         "setpoint",
         "polish",
+        "qp_backend",
     )
 
     def __init__(
@@ -66,15 +81,23 @@ class ControllerBank:
         solver_settings: Mapping[str, Any] | None = None,
         *,
         solution_cache: int = 0,
+        max_players: int | None = MAX_PLAYERS,
+        active_set: bool = True,
     ) -> None:
+        if max_players is not None and max_players < 1:
+            raise ValueError(f"max_players = {max_players!r} is not allowed: must be >= 1 or None")
         self.network, self.config = network, config
         self.solver_settings = dict(solver_settings or {})
-        self.controllers: dict[tuple[int, ...], PlayerMPC] = {}
+        self.max_players, self.active_set = max_players, bool(active_set)
+        self.controllers: OrderedDict[tuple[int, ...], PlayerMPC] = OrderedDict()
         # Compiled QPs by structure: players with identical QPs share one compilation.
-        self._compiled: dict[Hashable, CompiledQP] = {}
+        self._compiled: OrderedDict[Hashable, CompiledQP] = OrderedDict()
+        self._n_compilations = 0
+        self._n_players = 0
         self._memo: dict[tuple[int, ...], MPCSolution] = {}
         self._cache_size = int(solution_cache)
         self._cache: OrderedDict[tuple[tuple[int, ...], bytes], MPCSolution] = OrderedDict()
+        self._retired_rejected = 0  # polish rejections of evicted players
         self.n_solves = 0
         self.n_cache_hits = 0
         self.max_solves_per_step = 0
@@ -86,31 +109,47 @@ class ControllerBank:
 
     @property
     def n_compilations(self) -> int:
-        """Number of cvxpy compilations so far: one per distinct QP structure, never more."""
-        return len(self._compiled)
+        """QP builds so far: one per distinct QP structure (again after an eviction)."""
+        return self._n_compilations
 
     @property
     def n_players(self) -> int:
-        """Distinct players built so far; structurally identical ones share a compilation."""
-        return len(self.controllers)
+        """Players built so far (again after an eviction); identical ones share a compilation."""
+        return self._n_players
 
     def controller(self, key: tuple[int, ...]) -> PlayerMPC:
-        """Return the MPC of player ``key``, building it on first use."""
+        """Return the MPC of player ``key``, building it on first use (or after its eviction)."""
         mpc = self.controllers.get(key)
-        if mpc is None:
-            c = self.config
-            mpc = PlayerMPC(
-                self.network,
-                key,
-                c.horizon,
-                c.state_weight,
-                c.input_weight,
-                c.setpoint,
-                polish=c.polish,
-                solver_settings=self.solver_settings,
-                shared=self._compiled,
-            )
-            self.controllers[key] = mpc
+        if mpc is not None:
+            self.controllers.move_to_end(key)
+            if mpc.structure_key in self._compiled:
+                self._compiled.move_to_end(mpc.structure_key)
+            return mpc
+        c = self.config
+        mpc = PlayerMPC(
+            self.network,
+            key,
+            c.horizon,
+            c.state_weight,
+            c.input_weight,
+            c.setpoint,
+            polish=c.polish,
+            solver_settings=self.solver_settings,
+            shared=self._compiled,
+            qp_backend=c.qp_backend,
+            active_set=self.active_set,
+        )
+        self._n_players += 1
+        self._n_compilations += mpc.compiled_here
+        self._compiled.move_to_end(mpc.structure_key)
+        self.controllers[key] = mpc
+        bound = self.max_players
+        if bound is not None:
+            while len(self.controllers) > bound:
+                _, old = self.controllers.popitem(last=False)
+                self._retired_rejected += old.n_polish_rejected
+            while len(self._compiled) > bound:
+                self._compiled.popitem(last=False)
         return mpc
 
     def begin_step(self, step: int) -> None:
@@ -143,4 +182,5 @@ class ControllerBank:
     @property
     def polish_rejected(self) -> int:
         """Solutions whose polished point failed its feasibility check."""
-        return sum(m.n_polish_rejected for m in self.controllers.values())
+        live = sum(m.n_polish_rejected for m in self.controllers.values())
+        return self._retired_rejected + live

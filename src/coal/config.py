@@ -23,6 +23,7 @@ import yaml
 __all__ = [
     "DEFAULTS_PATH",
     "SCHEMA_PATH",
+    "SOLVER_KEYS",
     "Config",
     "ConfigError",
     "load_config",
@@ -66,17 +67,24 @@ class Config:
     standing_chi: Literal["index", "zero"]
     table_cost: Literal["stage", "stage_plus_chi"]
     polish: bool
+    #: A solver key (:data:`SOLVER_KEYS`): how the QP data are built, not what they are.
+    qp_backend: Literal["direct", "cvxpy"] = "direct"
 
     def __post_init__(self) -> None:
         validate_mapping(dataclasses.asdict(self))
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the configuration as a plain, JSON-serialisable dict."""
-        return dataclasses.asdict(self)
+        """Return the experiment's physical record as a plain, JSON-serialisable dict.
+
+        :data:`SOLVER_KEYS` are left out: they choose how the same QPs are solved, not
+        which, so a record (and every artifact written from it) is the same whatever
+        solver produced it.
+        """
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in SOLVER_KEYS}
 
     def replace(self, **changes: Any) -> Config:
         """Return a validated copy with ``changes`` applied."""
-        merged = {**self.to_dict(), **changes}
+        merged = {**dataclasses.asdict(self), **changes}
         return _from_mapping(merged)
 
 
@@ -89,11 +97,18 @@ SUPPORTED_KEYWORDS = frozenset(
 )
 
 
+#: Keys that choose the solver route only (``solver_properties`` of ``schema.yaml``): optional,
+#: with the default of :class:`Config`, and not part of :meth:`Config.to_dict`'s record.
+SOLVER_KEYS = ("qp_backend",)
+
+
 @functools.cache
 def _schema() -> dict[str, Any]:
     with SCHEMA_PATH.open() as fh:
         schema: dict[str, Any] = yaml.safe_load(fh)
-    for key, prop in schema["properties"].items():
+    if set(schema.get("solver_properties", {})) != set(SOLVER_KEYS):
+        raise RuntimeError("schema solver_properties do not match coal.config.SOLVER_KEYS")
+    for key, prop in {**schema["properties"], **schema["solver_properties"]}.items():
         extra = set(prop) - SUPPORTED_KEYWORDS
         if extra:
             raise RuntimeError(f"schema property {key!r} uses unsupported keywords {sorted(extra)}")
@@ -158,19 +173,22 @@ def validate_mapping(values: Mapping[str, Any]) -> None:
         On the first offending key, naming the key, its value and what is allowed.
 
     """
-    props: Mapping[str, Any] = _schema()["properties"]
+    required: Mapping[str, Any] = _schema()["properties"]
+    props: Mapping[str, Any] = {**required, **_schema()["solver_properties"]}
     unknown = sorted(set(values) - set(props), key=str)  # YAML keys need not be strings
     if unknown:
         raise ConfigError(
             f"unknown config key {unknown[0]!r} (value {values[unknown[0]]!r}); "
             f"allowed keys: {', '.join(sorted(props))}"
         )
-    missing = sorted(set(props) - set(values))
+    missing = sorted(set(required) - set(values))  # solver keys are optional
     if missing:
         raise ConfigError(
-            f"config key {missing[0]!r} is missing; {props[missing[0]]['description']}"
+            f"config key {missing[0]!r} is missing; {required[missing[0]]['description']}"
         )
     for key in props:  # schema order, so the first error is deterministic
+        if key not in values:
+            continue
         value = values[key]
         # JSON Schema lets NaN through every bound; the experiment never wants it.
         if isinstance(value, float) and not math.isfinite(value):
@@ -189,6 +207,8 @@ def _coerce(values: Mapping[str, Any]) -> dict[str, Any]:
     """Normalise validated values to the field types (e.g. 10.0 -> 10 for integers)."""
     out = dict(values)
     for f in dataclasses.fields(Config):
+        if f.name not in out:  # an optional solver key: the field's default
+            continue
         v = out[f.name]
         if f.type in ("int", "int | None") and isinstance(v, float):
             out[f.name] = int(v)

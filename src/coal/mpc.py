@@ -8,14 +8,17 @@ For a merger ``P1 u P2`` the same construction gives the block matrices
 to the rows of ``P`` and the columns of the flows owned by ``P`` is exactly
 ``diag(A_p1, A_p2)`` and ``[[B_p1, Y12], [Y21, B_p2]]``.
 
-Build once, solve many: the player's problem is built and compiled once
-(:mod:`coal.qp`); the compiled conic data feed a persistent Clarabel solver
-whose right-hand side ``b`` is updated in place for each new state, so a solve
-costs what Clarabel costs. Every solution is then polished exactly on its
-active set (:mod:`coal.polish`). Players whose QPs are identical (same
-``A_p``, ``B_p``, bounds and weights, e.g. two interior nodes of the grid) may
-share one compiled QP through a ``shared`` cache: the second one then never
-compiles.
+Build once, solve many: the player's QP data (:mod:`coal.qp`, built directly,
+or compiled from cvxpy with ``qp_backend="cvxpy"``) are built once per
+structure. A player whose inequality rows are flow bounds and whose size is
+within :data:`ACTIVE_SET_MAX_FLOWS` is solved by a dual active-set method
+hot-started from its own previous working set (:mod:`coal.activeset`); the
+others, and any solve the active-set path cannot certify, go to a persistent
+Clarabel solver whose right-hand side ``b`` is updated in place. Either way the
+plan is the exact solution on its active set (:mod:`coal.polish`). Players
+whose QPs are identical (same ``A_p``, ``B_p``, bounds and weights, e.g. two
+interior nodes of the grid) may share one compiled QP through a ``shared``
+cache: the second one then never builds it.
 """
 
 from __future__ import annotations
@@ -29,9 +32,18 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
+from coal.activeset import ActiveSetSolver, condensable
 from coal.network import FlowNetwork
 from coal.polish import ActiveSetPolisher
-from coal.qp import PlayerProblem, QPData, build_problem, compile_problem, solve_with_cvxpy
+from coal.qp import (
+    QP_BACKENDS,
+    PlayerProblem,
+    QPData,
+    build_problem,
+    build_qp,
+    compile_problem,
+    solve_with_cvxpy,
+)
 
 if TYPE_CHECKING:  # cvxpy is imported on first use: it costs seconds, readers of results skip it
     import cvxpy as cp
@@ -54,6 +66,21 @@ DEFAULT_SOLVER_SETTINGS: Mapping[str, Any] = {
     "presolve_enable": False,
     "direct_solve_method": "qdldl",
 }
+
+#: Players with at most this many flow variables (flows x Np) take the active-set
+#: path; larger ones Clarabel + polish. Chosen by measurement (``benchmarks/threshold.py``:
+#: CPU per player, QP build and setup included, over the paper's six schemes): the
+#: hot-started active set is 0.4-0.6x Clarabel's cost up to the crossover, which lies
+#: at 176-200 flow variables for Np = 8, 252-308 for Np = 14 and 240-320 for Np = 20;
+#: beyond it DAQP's dense setup (O(n^3)) and its cold starts cost more than they save.
+ACTIVE_SET_MAX_FLOWS = {8: 176, 14: 240, 20: 240}
+
+
+def active_set_max_flows(horizon: int) -> int:
+    """Return the threshold of :data:`ACTIVE_SET_MAX_FLOWS` measured nearest ``horizon``."""
+    nearest = min(ACTIVE_SET_MAX_FLOWS, key=lambda h: (abs(h - horizon), h))
+    return ACTIVE_SET_MAX_FLOWS[nearest]
+
 
 class SolverError(RuntimeError):
     """A player's QP was not solved to optimality.
@@ -97,9 +124,8 @@ def clarabel_settings(overrides: Mapping[str, Any] | None = None) -> clarabel.De
     return settings
 
 
-@dataclass(frozen=True)
 class CompiledQP:
-    """What one cvxpy compilation yields, shareable by players with identical QPs.
+    """What one QP build yields, shareable by players with identical QPs.
 
     Attributes
     ----------
@@ -108,18 +134,34 @@ class CompiledQP:
     x_col, u_col
         First column of the states and of the flows in the solver's variable
         (``u_col`` is ``None`` for a player that owns no flow).
-    solver
-        The persistent Clarabel solver; each solve updates its ``b``.
     polisher
         The active-set polisher, or ``None`` without polishing.
+    activeset
+        The hot-started active-set solver, or ``None`` where Clarabel solves.
 
     """
 
-    qp: QPData
-    x_col: int
-    u_col: int | None
-    solver: Any
-    polisher: ActiveSetPolisher | None
+    def __init__(
+        self,
+        qp: QPData,
+        x_col: int,
+        u_col: int | None,
+        settings: Mapping[str, Any],
+        polisher: ActiveSetPolisher | None,
+        activeset: ActiveSetSolver | None = None,
+    ) -> None:
+        self.qp, self.x_col, self.u_col = qp, x_col, u_col
+        self.polisher, self.activeset = polisher, activeset
+        self._settings = clarabel_settings(settings)  # refuses an unknown setting now
+        self._solver: Any = None
+
+    @property
+    def solver(self) -> Any:
+        """The persistent Clarabel solver (set up on first use); each solve updates its ``b``."""
+        if self._solver is None:
+            qp = self.qp
+            self._solver = clarabel.DefaultSolver(qp.P, qp.c, qp.A, qp.b0, qp.cones, self._settings)
+        return self._solver
 
 
 @dataclass(frozen=True)
@@ -141,9 +183,9 @@ class MPCSolution:
     node_cost
         The part of ``cost`` charged to each node (its state and its own flows).
     iterations
-        Interior-point iterations.
+        Interior-point iterations, or active-set iterations on that path.
     polished
-        Whether the polished point was accepted.
+        Whether the polished (exact active-set) point was accepted.
 
     """
 
@@ -183,13 +225,19 @@ class PlayerMPC:
         Overrides of :data:`DEFAULT_SOLVER_SETTINGS`.
     shared
         Cache of compiled QPs keyed by :attr:`structure_key`. A player whose
-        QP is already in it reuses that compilation (and its Clarabel solver);
+        QP is already in it reuses that compilation (and its solvers);
         otherwise it compiles and stores its own. ``None``: always compile.
+    qp_backend
+        ``'direct'`` builds the QP data with numpy (:func:`coal.qp.build_qp`);
+        ``'cvxpy'`` compiles the reference cvxpy formulation. Same data either way.
+    active_set
+        Solve by the hot-started active-set method where it applies (see module
+        docstring); ``False``: always Clarabel (the reference path). Requires ``polish``.
 
     Attributes
     ----------
     compiled_here
-        Whether constructing this player ran a cvxpy compilation.
+        Whether constructing this player built (or compiled) its QP.
     n_solves, n_polish_rejected
         Solves of this player, and of those the ones whose polished point was rejected.
 
@@ -207,9 +255,18 @@ class PlayerMPC:
         polish: bool = True,
         solver_settings: Mapping[str, Any] | None = None,
         shared: MutableMapping[Hashable, CompiledQP] | None = None,
+        qp_backend: str = "direct",
+        active_set: bool = True,
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if qp_backend not in QP_BACKENDS:
+            raise ValueError(
+                f"qp_backend = {qp_backend!r} is not allowed: must be one of "
+                + ", ".join(repr(b) for b in QP_BACKENDS)
+            )
+        self.qp_backend = qp_backend
+        self.active_set = bool(active_set) and bool(polish)
         self.nodes: tuple[int, ...] = tuple(sorted(nodes))
         if not self.nodes:
             raise ValueError("a player needs at least one node")
@@ -239,6 +296,9 @@ class PlayerMPC:
         self._compiled: CompiledQP = compiled
         self.n_solves = 0
         self.n_polish_rejected = 0
+        # This player's DAQP workspace (built on first solve): it keeps the player's
+        # last working set, the hot start of its next active-set solve.
+        self._daqp: Any = None
 
     @cached_property
     def structure_key(self) -> Hashable:
@@ -255,6 +315,8 @@ class PlayerMPC:
             self.setpoint,
             self.polish,
             tuple(sorted((k, repr(v)) for k, v in self.solver_settings.items())),
+            self.qp_backend,
+            self.active_set,
         )
 
     # -- the cvxpy problem ---------------------------------------------------------------------
@@ -285,18 +347,25 @@ class PlayerMPC:
     # -- compilation ---------------------------------------------------------------------------
 
     def _compile(self) -> CompiledQP:
-        """Compile the DPP problem once; set up its persistent solver and polisher."""
-        qp, x_col, u_col = compile_problem(self._cvx)
-        solver = clarabel.DefaultSolver(
-            qp.P, qp.c, qp.A, qp.b0, qp.cones, clarabel_settings(self.solver_settings)
-        )
-        return CompiledQP(
-            qp=qp,
-            x_col=x_col,
-            u_col=u_col,
-            solver=solver,
-            polisher=ActiveSetPolisher(qp) if self.polish else None,
-        )
+        """Build the QP data once; set up its polisher and, where it applies, the active set."""
+        if self.qp_backend == "cvxpy":
+            qp, x_col, u_col = compile_problem(self._cvx)
+        else:
+            qp, x_col, u_col = build_qp(
+                self.A_p, self.B_p, self._upper, self.horizon, self.state_weight,
+                self.input_weight, self.setpoint,
+            )  # fmt: skip
+        polisher = ActiveSetPolisher(qp) if self.polish else None
+        activeset = None
+        if (
+            polisher is not None
+            and self.active_set
+            and u_col is not None
+            and qp.c.size - u_col <= active_set_max_flows(self.horizon)
+            and condensable(qp, u_col)
+        ):
+            activeset = ActiveSetSolver(qp, u_col)
+        return CompiledQP(qp, x_col, u_col, self.solver_settings, polisher, activeset)
 
     # -- solving -------------------------------------------------------------------------------
 
@@ -310,7 +379,16 @@ class PlayerMPC:
 
         """
         compiled = self._compiled
-        b = compiled.qp.b(np.asarray(x0, dtype=float))
+        x0 = np.asarray(x0, dtype=float)
+        b = compiled.qp.b(x0)
+        if compiled.activeset is not None:
+            if self._daqp is None:
+                self._daqp = compiled.activeset.new_model()
+            out = compiled.activeset.solve(self._daqp, x0, b)
+            if out is not None:
+                self.n_solves += 1
+                return self._unpack(out[0], out[1], True)
+            self._daqp = None  # not certified: a fresh workspace (cold start) next time
         compiled.solver.update(b=b)
         sol = compiled.solver.solve()
         self.n_solves += 1
@@ -360,5 +438,3 @@ class PlayerMPC:
             iterations=iterations,
             polished=polished,
         )
-
-

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from coal.qp import QPData
 
-__all__ = ["EXACT_TOL", "POLISH_TOL", "ActiveSetPolisher"]
+__all__ = ["EXACT_TOL", "POLISH_TOL", "ActiveSetPolisher", "kkt_violation"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -54,6 +54,54 @@ DENSE_KKT = 64
 #: Working sets of QPs with at most this many variables and rows store their whole
 #: solution map ``b -> (z, y)`` as one matrix: an iteration is then one product.
 OPERATOR_SIZE = DENSE_KKT
+
+
+def kkt_violation(
+    qp: QPData,
+    z: FloatArray,
+    y: FloatArray,
+    b: FloatArray,
+    Pz: FloatArray | None = None,
+    A: Any | None = None,
+    AT: Any | None = None,
+) -> float:
+    """Return the largest relative violation of the QP's KKT conditions at ``(z, y)``.
+
+    The conditions of ``min 1/2 z'Pz + c'z  s.t.  Az + s = b, s in K``: stationarity
+    ``Pz + c + A'y = 0`` (relative to ``1 + |Pz|`` or ``1 + |c|``, as the polish
+    checks it), the equality rows ``(b - Az)_eq = 0`` and, on the inequality rows,
+    ``s = b - Az >= 0``, ``y >= 0`` and complementarity ``s_i y_i = 0`` (relative
+    to ``1 + |b|`` and the same scale). A point is certified when this is at most
+    :data:`POLISH_TOL`.
+
+    Parameters
+    ----------
+    qp
+        The QP data.
+    z, y
+        Primal point and the multipliers of every row.
+    b
+        The right-hand side.
+    Pz, A, AT
+        ``P z`` with the symmetric Hessian, ``A`` and ``A'``, if the caller has them
+        (dense or sparse); otherwise computed here.
+
+    """
+    if Pz is None:
+        Pz = np.asarray((qp.P + sp.triu(qp.P, k=1).T) @ z)
+    A = qp.A if A is None else A
+    AT = qp.A.T if AT is None else AT
+    n_eq = qp.n_zero
+    scale_c = 1.0 + max(float(np.abs(Pz).max(initial=0.0)), float(np.abs(qp.c).max(initial=0.0)))
+    scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
+    stat = float(np.abs(Pz + qp.c + AT @ y).max(initial=0.0)) / scale_c
+    s = b - A @ z
+    eq = float(np.abs(s[:n_eq]).max(initial=0.0)) / scale_b
+    s_in, y_in = s[n_eq:], y[n_eq:]
+    primal = float(-s_in.min(initial=0.0)) / scale_b
+    dual = float(-y_in.min(initial=0.0)) / scale_c
+    comp = float(np.abs(s_in * y_in).max(initial=0.0)) / (scale_b * scale_c)
+    return max(stat, eq, primal, dual, comp)
 
 
 class _WorkingSet:

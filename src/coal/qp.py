@@ -1,13 +1,20 @@
-"""A player's QP as a cvxpy problem, and its compilation to conic data.
+"""A player's QP as conic data: built directly, or compiled from a cvxpy problem.
 
-This is the only module that touches cvxpy. The problem of eq. (3)-(4) (a
-single agent) or eq. (9)-(11) (a coalition) is built once as a DPP problem in
-the player's initial state and compiled once, by a single
-``get_problem_data`` call; the affine map ``x0 -> b`` is read off cvxpy's
-parameter tensor, so that every later solve only updates ``b``.
+The problem of eq. (3)-(4) (a single agent) or eq. (9)-(11) (a coalition) is
+a QP in the stacked states and flows ``z = [vec x; vec u]``, with a right-hand
+side affine in the player's initial state, so that every later solve only
+updates ``b``. There are two ways to the same :class:`QPData`:
 
-cvxpy is imported on first use (it takes seconds), so code that only reads
-results never pays for it.
+* :func:`build_qp` (``qp_backend: direct``, the default) writes the integrator
+  chain, the box bounds and the weights as sparse triplets with numpy, in the
+  layout cvxpy produces (columns, rows, signs), in about a millisecond;
+* :func:`build_problem` + :func:`compile_problem` (``qp_backend: cvxpy``) state the
+  same problem as a readable cvxpy DPP problem and compile it once (tens of
+  milliseconds, and a 1.5 s import); the affine map ``x0 -> b`` is read off
+  cvxpy's parameter tensor. It is the reference the direct builder is tested
+  against (``tests/test_qp_backends.py``: equal data to 1e-14).
+
+This is the only module that touches cvxpy, and only on the cvxpy backend.
 """
 
 from __future__ import annotations
@@ -22,9 +29,21 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:  # cvxpy is imported on first use: it costs seconds, readers of results skip it
     import cvxpy as cp
 
-__all__ = ["PlayerProblem", "QPData", "build_problem", "compile_problem", "solve_with_cvxpy"]
+__all__ = [
+    "QP_BACKENDS",
+    "PlayerProblem",
+    "QPData",
+    "build_problem",
+    "build_qp",
+    "compile_problem",
+    "solve_with_cvxpy",
+]
+
+#: How a player's QP data is produced (config key ``qp_backend``).
+QP_BACKENDS = ("direct", "cvxpy")
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -71,6 +90,82 @@ class PlayerProblem:
     x0: cp.Parameter
     x: cp.Variable
     u: cp.Variable | None
+
+
+def build_qp(
+    A_p: FloatArray,
+    B_p: FloatArray,
+    upper: FloatArray,
+    horizon: int,
+    state_weight: float,
+    input_weight: float,
+    setpoint: float,
+) -> tuple[QPData, int, int | None]:
+    """Build the player's QP data directly, eq. (2)-(4) and (7)-(11), as cvxpy would.
+
+    The variable is ``z = [vec x; vec u]`` (column-major: ``x(0)`` of every node
+    first). The rows are ``x(0) = x0`` and ``x(t+1) - A_p x(t) - B_p u(t) = 0``
+    (the zero cone), then ``-u <= 0`` for every flow and ``u_j <= u_max_j`` for
+    every bounded flow ``j`` (the non-negative cone), each block in column-major
+    order. The objective is ``sum_t q |x(t)|^2 - 2 q x-bar 1'x(t) + r |u(t)|^2``,
+    i.e. ``P = diag(2q, 2r)`` and ``c = -2 q x-bar`` on the states (the constant
+    ``q |x-bar|^2`` does not move the optimum; the plan's cost is evaluated from
+    the plan). Parameters as in :func:`build_problem`.
+
+    Returns
+    -------
+    tuple
+        The QP data, and the first columns of ``x`` and of ``u`` (``None`` for a
+        player that owns no flow).
+
+    """
+    import clarabel
+
+    n, m, Np = A_p.shape[0], B_p.shape[1], horizon
+    nx, nu = n * (Np + 1), m * Np
+    q, r, xbar = float(state_weight), float(input_weight), float(setpoint)
+    xi = np.arange(nx).reshape((n, Np + 1), order="F")  # column of x_i(t)
+    ui = nx + np.arange(nu).reshape((m, Np), order="F")  # column of u_j(t)
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    vals: list[FloatArray] = []
+
+    def put(r_: IntArray, c_: IntArray, v: FloatArray | float) -> None:
+        rows.append(np.ravel(r_))
+        cols.append(np.ravel(c_))
+        vals.append(np.ravel(np.broadcast_to(np.asarray(v, dtype=float), np.shape(r_))))
+
+    put(np.arange(n), xi[:, 0], 1.0)  # x(0) = x0
+    dyn = n + np.arange(n * Np).reshape((n, Np), order="F")  # row of x_i(t+1) = ...
+    put(dyn, xi[:, 1:], 1.0)
+    ai, aj = np.nonzero(A_p)
+    put(dyn[ai, :], xi[aj, :-1], -A_p[ai, aj][:, None])
+    bi, bj = np.nonzero(B_p)
+    put(dyn[bi, :], ui[bj, :], -B_p[bi, bj][:, None])
+    n_zero = nx
+    put(n_zero + np.arange(nu), ui.ravel(order="F"), -1.0)  # -u + s = 0, s >= 0
+    bounded = np.flatnonzero(np.isfinite(upper))
+    nb = bounded.size * Np
+    put(n_zero + nu + np.arange(nb), ui[bounded, :].ravel(order="F"), 1.0)
+    n_nonneg = nu + nb
+    n_rows = n_zero + n_nonneg
+    triplets = (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols)))
+    A = sp.csc_matrix(triplets, shape=(n_rows, nx + nu))
+    A.sum_duplicates()
+    A.sort_indices()
+    b0 = np.zeros(n_rows)
+    b0[n_zero + nu :] = np.tile(upper[bounded], Np)
+    Bx = np.zeros((n_rows, n))
+    Bx[np.arange(n), np.arange(n)] = 1.0
+    diag = np.concatenate([np.full(nx, 2.0 * q), np.full(nu, 2.0 * r)])
+    P = sp.diags(diag, format="csc")
+    c = np.zeros(nx + nu)
+    c[:nx] = -(2.0 * q * xbar)
+    cones: list[Any] = [clarabel.ZeroConeT(n_zero)]
+    if n_nonneg:
+        cones.append(clarabel.NonnegativeConeT(n_nonneg))
+    qp = QPData(P=P, c=c, A=A, b0=b0, Bx=Bx, cones=cones, n_zero=n_zero, n_nonneg=n_nonneg)
+    return qp, 0, (nx if m else None)
 
 
 def build_problem(

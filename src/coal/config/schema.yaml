@@ -72,3 +72,10 @@ properties:
   polish:
     description: "Polish every interior-point solution on its active set (removes the sqrt(tol) leak through inactive flows)."
     type: boolean
+# Solver keys: optional (the default is used when absent), validated like the keys above,
+# and not part of the experiment's record (Config.to_dict, results/config.json): they
+# choose how the same QPs are solved, not which. The workflow runs the defaults.
+solver_properties:
+  qp_backend:
+    description: "How each player's QP data are built: 'direct' (numpy, the default) or 'cvxpy' (the readable reference formulation, compiled; same data to 1e-14)."
+    enum: [direct, cvxpy]

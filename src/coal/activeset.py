@@ -1,0 +1,341 @@
+"""A hot-started dual active-set solve of a player's QP (DAQP), certified exactly.
+
+The player's states are fixed by its initial state and its flows (``x(0) = x0``
+and the integrator chain are the equality rows of :class:`~coal.qp.QPData`),
+so the QP condenses to one in the flows alone, with box bounds::
+
+    min 1/2 u'H u + f(b)'u   s.t.   lo <= u <= hi,
+
+``x = g(b) - S u``. DAQP (Arnstrom, Bemporad & Axehill, IEEE TAC 2022) solves it
+by dual active-set iterations on a Cholesky factor of ``H`` computed once, and
+can start from any working set. Each player owns a DAQP workspace
+(:meth:`ActiveSetSolver.new_model`), so its next solve starts from the working
+set of its own previous one - the last step's, or its last solve in the same
+bargaining round - which in closed loop is usually already optimal (one
+iteration, a few microseconds). DAQP returns an exact vertex of its working
+set: flows on an active bound are set exactly to the bound (no interior-point
+leak, so no polish is needed), the states follow from the integrator chain, and
+the point with its multipliers is accepted only if it satisfies the KKT
+conditions of the full QP to :data:`~coal.polish.POLISH_TOL`
+(:func:`~coal.polish.kkt_violation`, the polish's certificate). A start from a
+wrong working set costs iterations, never exactness.
+
+Only QPs whose inequality rows are bounds on single flows condense this way
+(:func:`condensable`); others keep the interior-point path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from coal.polish import EXACT_TOL, POLISH_TOL, kkt_violation
+from coal.qp import QPData
+
+__all__ = ["DAQP_SETTINGS", "ActiveSetSolver", "WorkingSet", "blocked_matmul", "condensable"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+#: DAQP's working-set flags, one per bound (0: inactive; 1: upper active; 3: lower active).
+WorkingSet = NDArray[np.int32]
+
+#: DAQP settings. At the default primal_tol 1e-6 DAQP violates bounds by up to 7e-7.
+DAQP_SETTINGS: dict[str, float] = {"primal_tol": 1e-9}
+
+#: QPs with at most this many variables keep dense maps for the certificate (as the polish).
+DENSE_VARIABLES = 128
+
+#: Active-set passes of the exact finish (:meth:`ActiveSetSolver._exact`) before giving up.
+_MAX_EXACT_PASSES = 8
+
+#: DAQP's infinity: bounds at or beyond it are absent.
+_DAQP_INF = 1e30
+_ACTIVE, _LOWER = 1, 2
+
+
+def condensable(qp: QPData, u_col: int | None) -> bool:
+    """Whether the QP condenses to a box-constrained QP in the flows.
+
+    The states ``z[:u_col]`` must be determined by the equality rows alone, the
+    Hessian must be diagonal (the stage cost of eq. (2)), and every inequality row
+    must bound a single flow, at most one row per flow and side.
+    """
+    if u_col is None or qp.n_nonneg == 0 or u_col != qp.n_zero:
+        return False
+    P = sp.coo_matrix(qp.P)
+    if np.any(P.row != P.col):
+        return False
+    A_in = sp.csr_matrix(qp.A[qp.n_zero :])
+    A_in.eliminate_zeros()
+    if np.any(np.diff(A_in.indptr) != 1) or np.any(A_in.indices < u_col):
+        return False
+    if np.any(qp.Bx[qp.n_zero :]):  # bounds that move with x0: not modelled here
+        return False
+    side = A_in.data > 0  # the row bounds its flow from above
+    key = (A_in.indices - u_col) * 2 + side
+    return bool(np.unique(key).size == key.size)
+
+
+def blocked_matmul(L: FloatArray, R: FloatArray, block: int = 64) -> FloatArray:
+    """``L @ R`` in blocks of at most ``block`` in every dimension.
+
+    OpenBLAS runs larger products multi-threaded, measured 20x slower on a
+    loaded 2-core machine (``coal.polish`` keeps its dense work below 64 for the
+    same reason); blocks of 64 stay single-threaded.
+    """
+    m, k = L.shape
+    n = R.shape[1]
+    out = np.zeros((m, n))
+    for i in range(0, m, block):
+        for j in range(0, n, block):
+            acc = out[i : i + block, j : j + block]
+            for p in range(0, k, block):
+                acc += L[i : i + block, p : p + block] @ R[p : p + block, j : j + block]
+    return out
+
+
+class _UnitTriangular:
+    """Solves with the states' equality block ``A_x``.
+
+    By forward substitution if it is unit lower triangular (the integrator chain in
+    cvxpy's column order), else by a sparse LU.
+
+    ``A_x = I - N`` with ``N`` strictly lower triangular, hence nilpotent:
+    ``X = R + N X`` reaches the exact solution after at most ``depth`` sweeps, each a
+    sparse product (single-threaded; SuperLU's many-right-hand-side solve is far slower).
+    """
+
+    def __init__(self, A_x: sp.csc_matrix) -> None:
+        A = sp.csr_matrix(A_x)
+        A.sum_duplicates()
+        self.lu: Any = None
+        lower = sp.tril(A, k=-1).tocsr()
+        if np.all(A.diagonal() == 1.0) and sp.triu(A, k=1).nnz == 0:
+            self.N = (-lower).tocsr()
+            self.NT = self.N.T.tocsr()
+            self.depth = self._depth()
+        else:
+            self.lu = sp.linalg.splu(sp.csc_matrix(A_x))
+
+    def _depth(self) -> int:
+        """Longest chain of ``N``: the sweeps after which ``N^k = 0``."""
+        level = np.zeros(self.N.shape[0], dtype=np.int64)
+        Nc = self.N.tocsr()
+        for i in range(self.N.shape[0]):  # rows in order: N is strictly lower triangular
+            cols = Nc.indices[Nc.indptr[i] : Nc.indptr[i + 1]]
+            if cols.size:
+                level[i] = level[cols].max() + 1
+        return int(level.max(initial=0)) + 1
+
+    def solve(self, R: FloatArray, trans: bool = False) -> FloatArray:
+        """``A_x^-1 R`` (``A_x'^-1 R`` with ``trans``)."""
+        if self.lu is not None:
+            return np.asarray(self.lu.solve(R, trans="T" if trans else "N"))
+        N = self.NT if trans else self.N
+        X = np.array(R, dtype=float)
+        for _ in range(self.depth):
+            X = R + N @ X
+        return np.asarray(X)
+
+
+@dataclass
+class _Bounds:
+    """Which conic row bounds which flow, and from which side."""
+
+    var: IntArray  # flow index (in u) of each inequality row
+    upper: NDArray[np.bool_]  # whether the row is an upper bound
+    coef: FloatArray  # its coefficient
+
+
+class ActiveSetSolver:
+    """The condensed QP of one compiled player, and DAQP workspaces to solve it.
+
+    Parameters
+    ----------
+    qp
+        The player's QP data; must be :func:`condensable`.
+    u_col
+        First column of the flows in ``z`` (the states are ``z[:u_col]``).
+
+    """
+
+    def __init__(self, qp: QPData, u_col: int) -> None:
+        if not condensable(qp, u_col):
+            raise ValueError("QP is not condensable: see coal.activeset.condensable")
+        self.qp = qp
+        n_eq, nx = qp.n_zero, u_col
+        self.n_eq, self.nx, self.nu = n_eq, nx, qp.c.size - nx
+        A = sp.csc_matrix(qp.A)
+        A_x, A_u = A[:n_eq, :nx].tocsc(), A[:n_eq, nx:].tocsc()
+        # x = g0 + Gx x0 - Su u: the equality rows A_x x + A_u u = b0 + Bx x0 solved for
+        # the states. A_x is the integrator chain, unit lower triangular.
+        chain = _UnitTriangular(A_x)
+        Su = chain.solve(A_u.toarray())
+        g0 = chain.solve(qp.b0[:n_eq])
+        Gx = chain.solve(np.ascontiguousarray(qp.Bx[:n_eq]))
+        self.p_diag = sp.csr_matrix(qp.P).diagonal()
+        d_x, d_u = self.p_diag[:nx], self.p_diag[nx:]
+        c_x, c_u = qp.c[:nx], qp.c[nx:]
+        # 1/2 z'Pz + c'z in u alone: H = Puu + Su' Pxx Su, f = c_u - Su'(Pxx g + c_x).
+        DSu = d_x[:, None] * Su
+        SuT = np.ascontiguousarray(Su.T)
+        H = blocked_matmul(SuT, DSu)
+        H[np.diag_indices(self.nu)] += d_u
+        self._H = np.ascontiguousarray(0.5 * (H + H.T))
+        self.F = -blocked_matmul(SuT, d_x[:, None] * Gx)
+        self.f0 = c_u - SuT @ (d_x * g0 + c_x)
+        A_in = sp.csr_matrix(A[n_eq:])
+        A_in.eliminate_zeros()
+        self.bounds = _Bounds(
+            var=A_in.indices - nx, upper=A_in.data > 0, coef=np.asarray(A_in.data, dtype=float)
+        )
+        self.lo, self.hi = self._box(qp.b0)
+        # What the certificate needs: dense when small (numpy products beat scipy.sparse).
+        self.dense = qp.c.size <= DENSE_VARIABLES
+        self._chain = chain
+        self._A: Any = A.toarray() if self.dense else A.tocsr()
+        self._AT: Any = A.T.toarray() if self.dense else A.T.tocsr()
+        self._A_u: Any = A_u.toarray() if self.dense else A_u.tocsr()
+        # States and the equality rows' multipliers: dense maps when small, the LU otherwise.
+        self._g0, self._Gx = g0, Gx
+        self._Su: FloatArray | None = Su if self.dense else None
+        self._AxinvT: FloatArray | None = (
+            np.ascontiguousarray(chain.solve(np.eye(n_eq), trans=True)) if self.dense else None
+        )
+
+    def _box(self, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+        bd = self.bounds
+        value = b[self.n_eq :] / bd.coef
+        lo = np.full(self.nu, -_DAQP_INF)
+        hi = np.full(self.nu, _DAQP_INF)
+        lo[bd.var[~bd.upper]] = value[~bd.upper]
+        hi[bd.var[bd.upper]] = value[bd.upper]
+        return np.maximum(lo, -_DAQP_INF), np.minimum(hi, _DAQP_INF)
+
+    def _exact(
+        self, u: FloatArray, lam: FloatArray, f: FloatArray
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None:
+        """Return the exact optimum on DAQP's working set, from a fresh factorization.
+
+        The working set is DAQP's (signed multipliers) plus the bounds a flow sits on
+        within the primal tolerance (a node at its set-point: the flow is then exactly
+        zero, no leak). On it the flows solve ``H_FF u_F = -(f_F + H_FW u_W)``: a
+        function of the working set and ``x0`` only, so the plan does not depend on
+        the hot start's history (DAQP's own iterate carries the rounding of its path).
+
+        Returns
+        -------
+        tuple or None
+            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and which flows
+            sit on their lower and upper bound; ``None`` if the reduced Hessian is singular.
+
+        """
+        tol = DAQP_SETTINGS["primal_tol"]
+        lo, hi, H = self.lo, self.hi, self._H
+        at_lo = (lam < 0) | (u - lo <= tol * (1.0 + np.abs(lo)))
+        at_hi = ~at_lo & ((lam > 0) | (hi - u <= tol * (1.0 + np.abs(hi))))
+        # Rounding-level signs: a bound taken within the primal tolerance whose flow is
+        # really (barely) positive shows a wrong-signed multiplier; release it, and add
+        # any bound the exact point crosses, until the set is consistent to rounding
+        # (primal-dual active-set steps, as the polish does; one pass in the loop).
+        eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
+        eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(lo), np.abs(hi)))
+        for _ in range(_MAX_EXACT_PASSES):
+            fixed = at_lo | at_hi
+            u = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+            free = ~fixed
+            if free.any():
+                rhs = -(f[free] + H[np.ix_(free, fixed)] @ u[fixed])
+                try:
+                    u[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+                except np.linalg.LinAlgError:
+                    return None
+            lam = np.where(fixed, -(H @ u + f), 0.0)
+            wrong = (at_lo & (lam > eps_d)) | (at_hi & (lam < -eps_d))
+            below, above = free & (u < lo - eps_p), free & (u > hi + eps_p)
+            if not (wrong.any() or below.any() or above.any()):
+                break
+            at_lo = (at_lo & ~wrong) | below
+            at_hi = (at_hi & ~wrong) | above
+        return u, lam, at_lo, at_hi
+
+    def new_model(self) -> Any:
+        """Return a DAQP workspace for one player: it keeps its working set between solves."""
+        import daqp  # ~10 ms once; only players on this path pay it
+
+        model = daqp.Model()
+        settings = dict(model.settings)
+        settings.update(DAQP_SETTINGS)
+        model.settings = settings
+        exitflag = model.setup(
+            self._H, self.f0.copy(), np.zeros((0, self.nu)), self.hi.copy(), self.lo.copy(),
+            np.zeros(self.nu, dtype=np.int32),
+        )  # fmt: skip
+        if isinstance(exitflag, tuple):
+            exitflag = exitflag[0]
+        if exitflag < 0:
+            raise RuntimeError(f"DAQP setup failed with exit flag {exitflag}")
+        return model
+
+    def solve(
+        self, model: Any, x0: FloatArray, b: FloatArray, start: WorkingSet | None = None
+    ) -> tuple[FloatArray, int] | None:
+        """Solve from initial state ``x0`` (right-hand side ``b = b(x0)``) with ``model``.
+
+        Parameters
+        ----------
+        model
+            The player's workspace (:meth:`new_model`); it starts from the working
+            set it ended with, unless ``start`` replaces it.
+        x0, b
+            The player's initial state and the QP's right-hand side for it.
+        start
+            A working set to start from instead (DAQP flags: 0 inactive, 1 upper
+            bound active, 3 lower bound active).
+
+        Returns
+        -------
+        tuple or None
+            The certified point ``z`` and DAQP's iterations; ``None`` if DAQP fails
+            or the point misses the KKT certificate (the caller then takes the
+            interior-point path).
+
+        """
+        f = self.F @ x0 + self.f0
+        if start is None:
+            model.update(f=f)
+        else:
+            model.update(f=f, sense=np.array(start, dtype=np.int32))
+        u, _, exitflag, info = model.solve()
+        if exitflag != 1:
+            return None
+        iters = int(info["iterations"])
+        exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f)
+        if exact is None:
+            return None
+        u, lam, at_lo, at_hi = exact
+        if self._Su is not None:
+            x = self._g0 + self._Gx @ x0 - self._Su @ u
+        else:
+            x = self._chain.solve(b[: self.n_eq] - self._A_u @ u)
+        z = np.concatenate([x, u])
+        # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
+        bd = self.bounds
+        lam_row = lam[bd.var]
+        on = np.where(bd.upper, at_hi[bd.var], at_lo[bd.var])
+        y = np.zeros(b.size)
+        y[self.n_eq :][on] = lam_row[on] / bd.coef[on]
+        # The equality rows' multipliers: the states' stationarity, solved exactly.
+        Pz = self.p_diag * z
+        grad_x = Pz[: self.nx] + self.qp.c[: self.nx]
+        if self._AxinvT is not None:
+            y[: self.n_eq] = -(self._AxinvT @ grad_x)
+        else:
+            y[: self.n_eq] = self._chain.solve(-grad_x, trans=True)
+        if kkt_violation(self.qp, z, y, b, Pz, self._A, self._AT) > POLISH_TOL:
+            return None
+        return z, iters

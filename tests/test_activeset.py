@@ -1,0 +1,178 @@
+"""The hot-started active-set route (DAQP + exact finish) against Clarabel + polish.
+
+* on random MPC QPs (random gains, inputs, bounds, weights and states) both routes
+  give the same optimum, and the active-set point passes the KKT certificate to 1e-9;
+* on every QP one COO(b) run solves, the same;
+* a hot start from a wrong working set still gives the exact answer;
+* the certificate fails on a point that is not optimal.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from coal import Config, simulate
+from coal.activeset import ActiveSetSolver, blocked_matmul, condensable
+from coal.mpc import PlayerMPC
+from coal.network import FlowNetwork, grid_network
+from coal.polish import POLISH_TOL, kkt_violation
+from coal.qp import build_qp
+from coal.simulate import ControllerBank, network_from_config
+
+#: Agreement of two exact solvers of one strictly convex QP: the optimum is unique, so
+#: the plans differ by the rounding of two factorizations, relative to the data.
+AGREE = 1e-8
+
+
+def _random_player(seed: int) -> tuple[Any, ...]:
+    """A random MPC: gains a_i, signed sparse inputs, some bounded flows, weights, x0."""
+    rng = np.random.default_rng(seed)
+    n, m, Np = int(rng.integers(1, 5)), int(rng.integers(1, 7)), int(rng.integers(1, 8))
+    A_p = np.diag(rng.uniform(0.8, 1.05, n))
+    B_p = rng.choice([0.0, 1.0, -1.0], size=(n, m), p=[0.5, 0.25, 0.25]) * rng.uniform(0.5, 2.0)
+    upper = np.where(rng.random(m) < 0.5, rng.uniform(0.05, 0.5, m), np.inf)
+    q, r, xbar = float(rng.uniform(1, 1000)), float(rng.uniform(0.1, 10)), float(rng.uniform(0, 1))
+    x0 = rng.uniform(0, 1, n)
+    return A_p, B_p, upper, Np, q, r, xbar, x0
+
+
+def _reference(qp: Any, b: np.ndarray) -> np.ndarray:
+    """Clarabel + polish on the same data: the interior-point route."""
+    import clarabel
+
+    from coal.mpc import clarabel_settings
+    from coal.polish import ActiveSetPolisher
+
+    sol = clarabel.DefaultSolver(qp.P, qp.c, qp.A, b, qp.cones, clarabel_settings()).solve()
+    assert str(sol.status) == "Solved"
+    z = ActiveSetPolisher(qp).polish(b, np.asarray(sol.s), np.asarray(sol.z))
+    return np.asarray(sol.x) if z is None else z
+
+
+def _certificate(qp: Any, z: np.ndarray, b: np.ndarray) -> float:
+    """KKT violation of ``z`` with multipliers recovered by least squares on the active rows."""
+    Pu = qp.P.toarray()
+    P = Pu + Pu.T - np.diag(Pu.diagonal())
+    A = qp.A.toarray()
+    slack = b - A @ z
+    active = np.concatenate(
+        [np.arange(qp.n_zero), qp.n_zero + np.flatnonzero(np.abs(slack[qp.n_zero :]) <= 1e-12)]
+    )
+    y = np.zeros(b.size)
+    y[active], *_ = np.linalg.lstsq(A[active].T, -(P @ z + qp.c), rcond=None)
+    return kkt_violation(qp, z, y, b)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_active_set_equals_clarabel_on_random_qps(seed: int) -> None:
+    A_p, B_p, upper, Np, q, r, xbar, x0 = _random_player(seed)
+    qp, _, u_col = build_qp(A_p, B_p, upper, Np, q, r, xbar)
+    assert u_col is not None and condensable(qp, u_col)
+    solver = ActiveSetSolver(qp, u_col)
+    b = qp.b(x0)
+    out = solver.solve(solver.new_model(), x0, b)
+    assert out is not None
+    z, ref = out[0], _reference(qp, b)
+    scale = 1.0 + np.abs(ref).max()
+    np.testing.assert_allclose(z, ref, rtol=0, atol=AGREE * scale)
+    assert _certificate(qp, z, b) <= POLISH_TOL
+    assert np.all(z[u_col:] >= 0.0)  # bounds hold exactly: a shut flow is exactly zero
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_a_hot_start_from_a_wrong_working_set_is_still_exact(seed: int) -> None:
+    A_p, B_p, upper, Np, q, r, xbar, x0 = _random_player(100 + seed)
+    qp, _, u_col = build_qp(A_p, B_p, upper, Np, q, r, xbar)
+    assert u_col is not None
+    solver = ActiveSetSolver(qp, u_col)
+    b = qp.b(x0)
+    cold = solver.solve(solver.new_model(), x0, b)
+    assert cold is not None
+    rng = np.random.default_rng(seed)
+    model = solver.new_model()
+    wrong = np.where(np.isfinite(solver.hi) & (rng.random(solver.nu) < 0.5), 1, 3)
+    wrong[rng.random(solver.nu) < 0.3] = 0
+    hot = solver.solve(model, x0, b, start=wrong.astype(np.int32))
+    assert hot is not None
+    np.testing.assert_allclose(hot[0], cold[0], rtol=0, atol=1e-12 * (1 + np.abs(cold[0]).max()))
+    # and again from its own (now right) working set, with another state in between
+    solver.solve(model, x0 * 0.5, qp.b(x0 * 0.5))
+    again = solver.solve(model, x0, b)
+    assert again is not None
+    np.testing.assert_array_equal(again[0], hot[0])  # the exact finish forgets the path
+
+
+def test_every_qp_of_a_coo_b_run_agrees_with_clarabel(small: Config) -> None:
+    """Record every (player, state) one COO(b) run solves; re-solve each by both routes."""
+    seen: list[tuple[PlayerMPC, np.ndarray]] = []
+    bank = ControllerBank(network_from_config(small), small)
+    original = PlayerMPC.solve
+
+    def recorded(self: PlayerMPC, x0: np.ndarray) -> Any:
+        seen.append((self, np.array(x0)))
+        return original(self, x0)
+
+    PlayerMPC.solve = recorded  # type: ignore[method-assign]
+    try:
+        simulate(small, "coo", "b", bank=bank)
+    finally:
+        PlayerMPC.solve = original  # type: ignore[method-assign]
+    assert len(seen) > 50
+    on_path = 0
+    for mpc, x0 in seen:
+        ref = PlayerMPC(
+            mpc.network, mpc.nodes, mpc.horizon, mpc.state_weight, mpc.input_weight,
+            mpc.setpoint, active_set=False,
+        ).solve(x0)  # fmt: skip
+        new = mpc.solve(x0)
+        on_path += mpc._compiled.activeset is not None
+        scale = 1.0 + np.abs(ref.u).max(initial=0.0)
+        np.testing.assert_allclose(new.u, ref.u, rtol=0, atol=AGREE * scale)
+        assert new.cost == pytest.approx(ref.cost, rel=1e-9)
+        b = mpc.qp.b(x0)
+        z = np.concatenate([new.x.ravel(order="F"), new.u.ravel(order="F")])
+        assert _certificate(mpc.qp, z, b) <= POLISH_TOL
+    assert on_path == len(seen)  # the small config's players are all on the active-set path
+
+
+def test_the_certificate_fails_off_the_optimum() -> None:
+    A_p, B_p, upper, Np, q, r, xbar, x0 = _random_player(7)
+    qp, _, u_col = build_qp(A_p, B_p, upper, Np, q, r, xbar)
+    assert u_col is not None
+    solver = ActiveSetSolver(qp, u_col)
+    b = qp.b(x0)
+    out = solver.solve(solver.new_model(), x0, b)
+    assert out is not None
+    z = out[0].copy()
+    assert _certificate(qp, z, b) <= POLISH_TOL
+    z[u_col] += 1e-3  # a flow moved off the optimum (the states no longer follow)
+    assert _certificate(qp, z, b) > POLISH_TOL
+
+
+def test_only_box_constrained_mpc_qps_condense() -> None:
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
+    assert condensable(mpc.qp, mpc._compiled.u_col)
+    assert mpc._compiled.activeset is not None
+    assert not condensable(mpc.qp, None)  # no flows: nothing to condense
+    general = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5, active_set=False)
+    assert general._compiled.activeset is None
+    with pytest.raises(ValueError, match="not condensable"):
+        ActiveSetSolver(mpc.qp, mpc._compiled.u_col + 1)  # type: ignore[operator]
+
+
+def test_large_players_keep_the_interior_point_route() -> None:
+    """Past the measured threshold (coal.mpc.ACTIVE_SET_MAX_FLOWS) Clarabel + polish solves."""
+    net: FlowNetwork = grid_network(4, 1.0)
+    whole = PlayerMPC(net, tuple(range(16)), 14, 998.4, 1.0, 0.5)
+    single = PlayerMPC(net, (5,), 14, 998.4, 1.0, 0.5)
+    assert whole._compiled.activeset is None and single._compiled.activeset is not None
+
+
+def test_blocked_matmul_is_the_product() -> None:
+    rng = np.random.default_rng(0)
+    L, R = rng.normal(size=(150, 70)), rng.normal(size=(70, 130))
+    np.testing.assert_allclose(blocked_matmul(L, R), L @ R, rtol=0, atol=1e-12)
