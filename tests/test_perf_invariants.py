@@ -298,3 +298,30 @@ def test_dec_has_no_leak(paper_config: Config, run: Run) -> None:
     drift = np.abs(r.states[:, 1:] - paper_config.initial_state).max()
     assert drift < 1e-9
     assert r.solver["polish_rejected"] == 0
+
+
+# -- the bounded bank --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("scheme", "cost"), [("coo", "b"), ("cir", "a")])
+def test_a_bank_bounded_to_two_players_evicts_and_gives_the_same_results(
+    small: Config, scheme: str, cost: str | None
+) -> None:
+    """Under an LRU bound of 2 players are evicted and rebuilt; the run does not change."""
+    free = ControllerBank(network_from_config(small), small, max_players=None)
+    tight = ControllerBank(network_from_config(small), small, max_players=2)
+    a = simulate(small, scheme, cost, bank=free)
+    b = simulate(small, scheme, cost, bank=tight)
+    assert len(tight.controllers) <= 2 and len(tight._compiled) <= 2
+    assert tight.n_players > free.n_players  # evicted players were rebuilt...
+    assert tight.n_compilations > free.n_compilations  # ...and recompiled
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-12)
+    assert [(e.step, e.p1, e.p2, e.merged) for e in b.events] == [
+        (e.step, e.p1, e.p2, e.merged) for e in a.events
+    ]
+    assert b.accumulated_cost == pytest.approx(a.accumulated_cost, rel=1e-12)
+
+
+def test_a_bank_bound_below_one_is_refused(small: Config) -> None:
+    with pytest.raises(ValueError, match="max_players = 0 is not allowed"):
+        ControllerBank(network_from_config(small), small, max_players=0)

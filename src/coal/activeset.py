@@ -26,6 +26,7 @@ Only QPs whose inequality rows are bounds on single flows condense this way
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -160,10 +161,12 @@ class ActiveSetSolver:
         The player's QP data; must be :func:`condensable`.
     u_col
         First column of the flows in ``z`` (the states are ``z[:u_col]``).
+    cache_bytes
+        Memory bound of the cache of working sets' exact maps (at least 2 are kept).
 
     """
 
-    def __init__(self, qp: QPData, u_col: int) -> None:
+    def __init__(self, qp: QPData, u_col: int, cache_bytes: int = 128 * 1024) -> None:
         if not condensable(qp, u_col):
             raise ValueError("QP is not condensable: see coal.activeset.condensable")
         self.qp = qp
@@ -194,6 +197,13 @@ class ActiveSetSolver:
             var=A_in.indices - nx, upper=A_in.data > 0, coef=np.asarray(A_in.data, dtype=float)
         )
         self.lo, self.hi = self._box(qp.b0)
+        # The exact maps of recently met working sets (a player in closed loop meets
+        # the same ones again): key -> (Ux, u0, Lx, l0), or None if singular.
+        entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes)
+        self.cache_size = max(2, cache_bytes // entry_bytes)
+        self._sets: OrderedDict[
+            bytes, tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
+        ] = OrderedDict()
         # What the certificate needs: dense when small (numpy products beat scipy.sparse).
         self.dense = qp.c.size <= DENSE_VARIABLES
         self._chain = chain
@@ -217,15 +227,16 @@ class ActiveSetSolver:
         return np.maximum(lo, -_DAQP_INF), np.minimum(hi, _DAQP_INF)
 
     def _exact(
-        self, u: FloatArray, lam: FloatArray, f: FloatArray
+        self, u: FloatArray, lam: FloatArray, f: FloatArray, x0: FloatArray
     ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None:
-        """Return the exact optimum on DAQP's working set, from a fresh factorization.
+        """Return the exact optimum on DAQP's working set, as a function of ``x0``.
 
         The working set is DAQP's (signed multipliers) plus the bounds a flow sits on
         within the primal tolerance (a node at its set-point: the flow is then exactly
-        zero, no leak). On it the flows solve ``H_FF u_F = -(f_F + H_FW u_W)``: a
-        function of the working set and ``x0`` only, so the plan does not depend on
-        the hot start's history (DAQP's own iterate carries the rounding of its path).
+        zero, no leak). On it the flows solve ``H_FF u_F = -(f_F + H_FW u_W)``, affine
+        in ``x0`` (:meth:`_on_set`): a function of the working set and ``x0`` only, so
+        the plan does not depend on the hot start's history (DAQP's own iterate
+        carries the rounding of its path).
 
         Returns
         -------
@@ -235,7 +246,7 @@ class ActiveSetSolver:
 
         """
         tol = DAQP_SETTINGS["primal_tol"]
-        lo, hi, H = self.lo, self.hi, self._H
+        lo, hi = self.lo, self.hi
         at_lo = (lam < 0) | (u - lo <= tol * (1.0 + np.abs(lo)))
         at_hi = ~at_lo & ((lam > 0) | (hi - u <= tol * (1.0 + np.abs(hi))))
         # Rounding-level signs: a bound taken within the primal tolerance whose flow is
@@ -245,16 +256,12 @@ class ActiveSetSolver:
         eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
         eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(lo), np.abs(hi)))
         for _ in range(_MAX_EXACT_PASSES):
-            fixed = at_lo | at_hi
-            u = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
-            free = ~fixed
-            if free.any():
-                rhs = -(f[free] + H[np.ix_(free, fixed)] @ u[fixed])
-                try:
-                    u[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-                except np.linalg.LinAlgError:
-                    return None
-            lam = np.where(fixed, -(H @ u + f), 0.0)
+            maps = self._on_set(at_lo, at_hi)
+            if maps is None:
+                return None
+            Ux, u0, Lx, l0 = maps
+            u, lam = Ux @ x0 + u0, Lx @ x0 + l0
+            free = ~(at_lo | at_hi)
             wrong = (at_lo & (lam > eps_d)) | (at_hi & (lam < -eps_d))
             below, above = free & (u < lo - eps_p), free & (u > hi + eps_p)
             if not (wrong.any() or below.any() or above.any()):
@@ -262,6 +269,41 @@ class ActiveSetSolver:
             at_lo = (at_lo & ~wrong) | below
             at_hi = (at_hi & ~wrong) | above
         return u, lam, at_lo, at_hi
+
+    def _on_set(
+        self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+        """``u = Ux x0 + u0`` and ``lam = Lx x0 + l0`` on a working set (cached, LRU).
+
+        Flows on a bound take it exactly (``Ux = 0`` there); the free ones solve
+        ``H_FF u_F = -(F_F x0 + f0_F + H_FW u_W)``; ``lam = -(H u + f)`` on the bounds
+        and 0 elsewhere. ``None`` if ``H_FF`` is singular.
+        """
+        key = at_lo.tobytes() + at_hi.tobytes()
+        hit = self._sets.get(key)
+        if hit is not None or key in self._sets:
+            self._sets.move_to_end(key)
+            return hit
+        H, F, f0 = self._H, self.F, self.f0
+        fixed = at_lo | at_hi
+        free = ~fixed
+        Ux = np.zeros_like(F)
+        u0 = np.where(at_lo, self.lo, np.where(at_hi, self.hi, 0.0))
+        entry: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
+        try:
+            if free.any():
+                rhs = np.column_stack([F[free], f0[free] + H[np.ix_(free, fixed)] @ u0[fixed]])
+                sol = -np.linalg.solve(H[np.ix_(free, free)], rhs)
+                Ux[free], u0[free] = sol[:, :-1], sol[:, -1]
+            Lx = np.where(fixed[:, None], -(H @ Ux + F), 0.0)
+            l0 = np.where(fixed, -(H @ u0 + f0), 0.0)
+            entry = (Ux, u0, Lx, l0)
+        except np.linalg.LinAlgError:
+            entry = None
+        self._sets[key] = entry
+        if len(self._sets) > self.cache_size:
+            self._sets.popitem(last=False)
+        return entry
 
     def new_model(self) -> Any:
         """Return a DAQP workspace for one player: it keeps its working set between solves."""
@@ -314,7 +356,7 @@ class ActiveSetSolver:
         if exitflag != 1:
             return None
         iters = int(info["iterations"])
-        exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f)
+        exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f, x0)
         if exact is None:
             return None
         u, lam, at_lo, at_hi = exact

@@ -76,10 +76,23 @@ DEFAULT_SOLVER_SETTINGS: Mapping[str, Any] = {
 ACTIVE_SET_MAX_FLOWS = {8: 176, 14: 240, 20: 240}
 
 
+#: A compiled player's memory bound (issue 16). On the active-set path the dense
+#: condensed Hessian and DAQP's workspace (its copy, the inverse Cholesky factor)
+#: cost about ``3 * 8 * n^2`` bytes for ``n`` flow variables, plus the cache of
+#: working-set maps (``coal.activeset``, 128 KiB): that caps ``n`` at
+#: :data:`MEMORY_MAX_FLOWS`, below the speed crossover at Np = 14 and 20.
+MAX_PLAYER_BYTES = 1024 * 1024
+MEMORY_MAX_FLOWS = int(((MAX_PLAYER_BYTES - 128 * 1024 - 64 * 1024) / 24) ** 0.5)
+
+
 def active_set_max_flows(horizon: int) -> int:
-    """Return the threshold of :data:`ACTIVE_SET_MAX_FLOWS` measured nearest ``horizon``."""
+    """Return the size threshold for ``horizon``.
+
+    It is the speed crossover measured nearest ``horizon``, capped by the memory
+    bound (:data:`MEMORY_MAX_FLOWS`).
+    """
     nearest = min(ACTIVE_SET_MAX_FLOWS, key=lambda h: (abs(h - horizon), h))
-    return ACTIVE_SET_MAX_FLOWS[nearest]
+    return min(ACTIVE_SET_MAX_FLOWS[nearest], MEMORY_MAX_FLOWS)
 
 
 class SolverError(RuntimeError):
@@ -135,7 +148,8 @@ class CompiledQP:
         First column of the states and of the flows in the solver's variable
         (``u_col`` is ``None`` for a player that owns no flow).
     polisher
-        The active-set polisher, or ``None`` without polishing.
+        The active-set polisher (built on first use: the active-set path does not
+        need it), or ``None`` without polishing.
     activeset
         The hot-started active-set solver, or ``None`` where Clarabel solves.
 
@@ -147,13 +161,21 @@ class CompiledQP:
         x_col: int,
         u_col: int | None,
         settings: Mapping[str, Any],
-        polisher: ActiveSetPolisher | None,
+        polish: bool,
         activeset: ActiveSetSolver | None = None,
     ) -> None:
         self.qp, self.x_col, self.u_col = qp, x_col, u_col
-        self.polisher, self.activeset = polisher, activeset
+        self.polish, self.activeset = polish, activeset
+        self._polisher: ActiveSetPolisher | None = None
         self._settings = clarabel_settings(settings)  # refuses an unknown setting now
         self._solver: Any = None
+
+    @property
+    def polisher(self) -> ActiveSetPolisher | None:
+        """The active-set polisher of the interior-point path (``None`` without polishing)."""
+        if self.polish and self._polisher is None:
+            self._polisher = ActiveSetPolisher(self.qp)
+        return self._polisher
 
     @property
     def solver(self) -> Any:
@@ -355,17 +377,16 @@ class PlayerMPC:
                 self.A_p, self.B_p, self._upper, self.horizon, self.state_weight,
                 self.input_weight, self.setpoint,
             )  # fmt: skip
-        polisher = ActiveSetPolisher(qp) if self.polish else None
         activeset = None
         if (
-            polisher is not None
+            self.polish
             and self.active_set
             and u_col is not None
             and qp.c.size - u_col <= active_set_max_flows(self.horizon)
             and condensable(qp, u_col)
         ):
             activeset = ActiveSetSolver(qp, u_col)
-        return CompiledQP(qp, x_col, u_col, self.solver_settings, polisher, activeset)
+        return CompiledQP(qp, x_col, u_col, self.solver_settings, self.polish, activeset)
 
     # -- solving -------------------------------------------------------------------------------
 
