@@ -54,8 +54,12 @@ test-slurm: $(READY)
 		tests/slurm/cluster.sh run $(BIN)/python -m pytest tests/slurm
 	cat $(SLURM_REPORT)
 
+# Reports go to benchmarks/results/latest/ and benchmarks/results/speed/ (git-ignored:
+# timings differ on every run, so the tree stays clean); the committed files beside them
+# are measurement snapshots (benchmarks/results/README.md).
 bench: $(READY)
-	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/run.py --out benchmarks/results/latest --figures benchmarks/results/latest
+	$(BIN)/python benchmarks/speed.py --out benchmarks/results/speed
 
 # One page with every figure, table, check and rendered notebook of the last run,
 # each with its caption (workflow/report/); run the workflow first. It is built

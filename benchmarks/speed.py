@@ -1,0 +1,514 @@
+"""Issue 16: the old solve path against the new one, measured in the same run.
+
+* **old path**: cvxpy compilation + Clarabel + active-set polish. In-process (per
+  solve) it is today's code with ``qp_backend="cvxpy"`` and ``active_set=False``;
+  as whole processes it is the source tree of :data:`BASELINE` (the commit before
+  issue 16), extracted with ``git archive`` and put first on ``PYTHONPATH``.
+* **new path**: the defaults (QP data built directly, DAQP hot-started where it
+  pays, Clarabel + polish above the size threshold, a bounded bank).
+
+Sections: per-solve CPU by player size on the states one COO(b) run really
+visits; a sequential-pairing and a random-pairing (10 seeds) sweep point and one
+``coal run --scheme coo --cost b`` as whole processes (CPU and wall); the peak RSS
+of a laptop sweep chunk; the scaling of CEN, DEC and COO(b) with the grid (time
+per step, log-log exponent, peak RSS, plot). Old and new are interleaved, so
+machine load hits both alike; every figure is a median. The report goes to
+``benchmarks/results/speed/`` (git-ignored: it differs on every run);
+``benchmarks/results/speed_snapshot.md`` is one such report, kept as a
+measurement snapshot.
+
+Usage: ``python benchmarks/speed.py [--quick] [--out DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "benchmarks" / "results" / "speed"
+#: The last commit before issue 16: the old path as whole processes.
+BASELINE = "0c83d20"
+#: Issue 16's targets (new / old).
+TARGETS = {"sweep_point": 0.5, "coal_run": 0.5, "per_solve": 0.2, "rss_mib": 500.0}
+
+
+# -- processes ---------------------------------------------------------------------------------
+
+
+def baseline_tree(tmp: Path) -> Path:
+    """Extract :data:`BASELINE`'s ``src/`` into ``tmp``; return the folder for ``PYTHONPATH``."""
+    archive = tmp / "baseline.tar"
+    subprocess.run(
+        [
+            "git",
+            "archive",
+            "--format=tar",
+            "-o",
+            str(archive),
+            BASELINE,
+            "src",
+            "references.yaml",
+            "config",
+        ],
+        cwd=ROOT,
+        check=True,
+    )
+    with tarfile.open(archive) as tar:
+        tar.extractall(tmp / "baseline", filter="data")
+    return tmp / "baseline" / "src"
+
+
+def measure(cmd: list[str], pythonpath: Path | None) -> dict[str, float]:
+    """Run ``cmd``; return its wall time, CPU time (user + sys) and peak RSS (MiB)."""
+    env = dict(os.environ)
+    if pythonpath is not None:
+        env["PYTHONPATH"] = str(pythonpath)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        err = proc.stderr.read().decode() if proc.stderr else ""
+        raise RuntimeError(f"{' '.join(cmd)} failed: {err[-2000:]}")
+    return {
+        "wall_s": wall,
+        "cpu_s": usage.ru_utime + usage.ru_stime,
+        "peak_rss_mib": usage.ru_maxrss / 1024.0,
+    }
+
+
+def old_vs_new(cmd: list[str], old: Path, repeats: int) -> dict[str, Any]:
+    """Interleaved runs of ``cmd`` on the old and the new source; medians and ratios."""
+    rows: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
+    for _ in range(repeats):
+        rows["old"].append(measure(cmd, old))
+        rows["new"].append(measure(cmd, None))
+    med = {
+        side: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for side, rs in rows.items()
+    }
+    return {
+        "command": " ".join(cmd[2:]),
+        "repeats": repeats,
+        "old": med["old"],
+        "new": med["new"],
+        "cpu_ratio": med["new"]["cpu_s"] / med["old"]["cpu_s"],
+        "wall_ratio": med["new"]["wall_s"] / med["old"]["wall_s"],
+        "rss_ratio": med["new"]["peak_rss_mib"] / med["old"]["peak_rss_mib"],
+    }
+
+
+COAL = [sys.executable, "-m", "coal.cli"]
+
+
+def sweep_points(space: Path) -> dict[str, int]:
+    """The first sequential-pairing and the first random-pairing point of ``space``."""
+    from coal.config import load_config
+    from coal.study.space import load_space
+
+    base = load_config().to_dict()
+    points = load_space(space).points()
+    out: dict[str, int] = {}
+    for i, p in enumerate(points):
+        out.setdefault(str(p.get("pairing", base["pairing"])), i)
+    return {k: out[k] for k in ("sequential", "random") if k in out}
+
+
+def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str, Any]:
+    """CPU of evaluating one sweep point in-process, old route against new, imports excluded.
+
+    The old route is today's reference path (``qp_backend: cvxpy``, no active set); a
+    warm-up evaluation first pays every import, so only QP building and solving differ.
+    """
+    import coal.mpc
+    from coal.study.space import load_space
+    from coal.study.sweep import Batch, evaluate_point
+
+    space = load_space(space_path)
+    config = space.configs()[index]
+    threshold = coal.mpc.active_set_max_flows
+
+    def run(old: bool) -> float:
+        coal.mpc.active_set_max_flows = (lambda h: -1) if old else threshold  # type: ignore[assignment]
+        c = config.replace(qp_backend="cvxpy") if old else config
+        try:
+            t0 = time.process_time()
+            evaluate_point(c, Batch(space.references, space.pairing_seeds))
+            return time.process_time() - t0
+        finally:
+            coal.mpc.active_set_max_flows = threshold
+
+    run(True)  # imports (cvxpy, the study) paid once
+    t_old, t_new = [], []
+    for _ in range(repeats):
+        t_old.append(run(True))
+        t_new.append(run(False))
+    return {
+        "point": index,
+        "pairing": config.pairing,
+        "old_cpu_s": float(np.median(t_old)),
+        "new_cpu_s": float(np.median(t_new)),
+        "cpu_ratio": float(np.median(t_new) / np.median(t_old)),
+    }
+
+
+# -- per solve ---------------------------------------------------------------------------------
+
+
+def visited_states(config: Any) -> dict[tuple[int, ...], list[np.ndarray]]:
+    """Every (player, state) one COO(b) run solves, in order (CEN's for the whole grid)."""
+    import coal
+    from coal.mpc import PlayerMPC
+
+    seen: dict[tuple[int, ...], list[np.ndarray]] = defaultdict(list)
+    original = PlayerMPC.solve
+
+    def recorded(self: PlayerMPC, x0: np.ndarray) -> Any:
+        seen[self.nodes].append(np.array(x0))
+        return original(self, x0)
+
+    PlayerMPC.solve = recorded  # type: ignore[method-assign]
+    try:
+        coal.simulate(config, "coo", "b")
+        coal.simulate(config, "cen")
+    finally:
+        PlayerMPC.solve = original  # type: ignore[method-assign]
+    return seen
+
+
+def per_solve(config: Any, sizes: list[int], max_states: int) -> list[dict[str, Any]]:
+    """Median CPU per solve, old against new, for the most-solved player of each size.
+
+    Each side solves the player's visited states in their closed-loop order, so the
+    old path's polish cache and the new path's hot start see what they see in a run;
+    the two sides alternate state by state. Building the QP is not counted here (it
+    is in the whole-process figures).
+    """
+    from coal.mpc import PlayerMPC
+
+    seen = visited_states(config)
+    c = config
+    rows = []
+    for size in sizes:
+        players = [k for k in seen if len(k) == size]
+        if not players:
+            continue
+        key = max(players, key=lambda k: len(seen[k]))
+        states = seen[key][:max_states]
+        net = __import__("coal.simulate", fromlist=["network_from_config"]).network_from_config(c)
+        args = (net, key, c.horizon, c.state_weight, c.input_weight, c.setpoint)
+        old = PlayerMPC(*args, qp_backend="cvxpy", active_set=False)
+        new = PlayerMPC(*args)
+        t_old, t_new, gap = [], [], 0.0
+        for x0 in states:
+            t0 = time.process_time()
+            a = old.solve(x0)
+            t1 = time.process_time()
+            b = new.solve(x0)
+            t2 = time.process_time()
+            t_old.append(t1 - t0)
+            t_new.append(t2 - t1)
+            gap = max(gap, abs(a.cost - b.cost) / max(1.0, abs(a.cost)))
+        route = "active set (DAQP)" if new._compiled.activeset is not None else "Clarabel + polish"
+        rows.append(
+            {
+                "size": size,
+                "player": list(key),
+                "flow_variables": len(new.flows) * c.horizon,
+                "solves": len(states),
+                "old_us": 1e6 * float(np.median(t_old)),
+                "new_us": 1e6 * float(np.median(t_new)),
+                "ratio": float(np.median(t_new) / np.median(t_old)),
+                "new_route": route,
+                "max_rel_cost_gap": gap,
+            }
+        )
+    return rows
+
+
+# -- scaling -----------------------------------------------------------------------------------
+
+_SCALING_CHILD = """
+import json, resource, sys, time
+import coal
+from coal.config import load_config
+G, steps, scheme, cost = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
+c = load_config(overrides={"grid_size": G, "steps": steps})
+t0 = time.process_time()
+r = coal.simulate(c, scheme, None if cost == "-" else cost)
+cpu = time.process_time() - t0
+print(json.dumps({"cpu_s": cpu, "qp_solves": r.solver["qp_solves"],
+                  "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+SCALING_RUNS = [("cen", "-"), ("dec", "-"), ("coo", "b")]
+
+
+def scaling(grids: list[int], steps: dict[int, int]) -> dict[str, Any]:
+    """CPU per step and peak RSS of CEN, DEC and COO(b) per grid, each in a fresh process."""
+    rows = []
+    for G in grids:
+        for scheme, cost in SCALING_RUNS:
+            cmd = [sys.executable, "-c", _SCALING_CHILD, str(G), str(steps[G]), scheme, cost]
+            out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+            rec = json.loads(out.stdout.strip().splitlines()[-1])
+            label = scheme.upper() + ("" if cost == "-" else f"({cost})")
+            rows.append(
+                {
+                    "run": label,
+                    "grid": G,
+                    "nodes": G * G,
+                    "steps": steps[G],
+                    "cpu_per_step_s": rec["cpu_s"] / steps[G],
+                    "qps_per_step": rec["qp_solves"] / steps[G],
+                    "peak_rss_mib": rec["peak_rss_mib"],
+                }
+            )
+            print(f"[speed] scaling {label} {G}x{G}: {rows[-1]['cpu_per_step_s']:.3f} s/step")
+    exps = {}
+    for run in dict.fromkeys(r["run"] for r in rows):
+        sel = [r for r in rows if r["run"] == run]
+        if len(sel) >= 2:
+            logn = np.log([r["nodes"] for r in sel])
+            slope = np.polyfit(logn, np.log([r["cpu_per_step_s"] for r in sel]), 1)[0]
+            exps[run] = float(slope)
+    return {"rows": rows, "exponents": exps}
+
+
+def plot(sc: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for run in dict.fromkeys(r["run"] for r in sc["rows"]):
+        sel = [r for r in sc["rows"] if r["run"] == run]
+        n = [r["nodes"] for r in sel]
+        e = sc["exponents"].get(run)
+        ax.loglog(
+            n,
+            [r["cpu_per_step_s"] for r in sel],
+            "o-",
+            label=f"{run}" + (f" (slope {e:.2f})" if e is not None else ""),
+        )
+        bx.semilogx(n, [r["peak_rss_mib"] for r in sel], "o-", label=run)
+    ax.set_xlabel("nodes")
+    ax.set_ylabel("CPU per step (s)")
+    ax.legend(fontsize=8)
+    bx.set_xlabel("nodes")
+    bx.set_ylabel("peak RSS (MiB)")
+    bx.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+# -- report ------------------------------------------------------------------------------------
+
+
+def markdown(r: dict[str, Any]) -> str:
+    lines = [
+        "# Issue 16: old path (cvxpy + Clarabel + polish) against the new one",
+        "",
+        f"Measured {r['date_utc']} at commit {r['commit']} against baseline {BASELINE}, "
+        f"{os.cpu_count()} CPUs, load average {r['load_start']} at the start. "
+        "Ratios are new / old, measured in the same run, interleaved; medians.",
+        "",
+        "## Per solve, by player size (CPU, the states one COO(b) run visits; CEN for 16)",
+        "",
+        "| nodes | flow variables | solves | old (µs) | new (µs) | new / old | new route | "
+        "max rel. cost gap |",
+        "|---:|---:|---:|---:|---:|---:|---|---:|",
+    ]
+    for row in r["per_solve"]:
+        lines.append(
+            f"| {row['size']} | {row['flow_variables']} | {row['solves']} | {row['old_us']:.0f} | "
+            f"{row['new_us']:.0f} | {row['ratio']:.2f} | {row['new_route']} | "
+            f"{row['max_rel_cost_gap']:.1e} |"
+        )
+    lines += ["", "## Whole processes (old: baseline source tree)", ""]
+    lines += [
+        "| what | old CPU (s) | new CPU (s) | CPU ratio | wall ratio | old RSS (MiB) | "
+        "new RSS (MiB) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, p in r["processes"].items():
+        lines.append(
+            f"| {name} | {p['old']['cpu_s']:.2f} | {p['new']['cpu_s']:.2f} | "
+            f"{p['cpu_ratio']:.2f} | "
+            f"{p['wall_ratio']:.2f} | {p['old']['peak_rss_mib']:.0f} | "
+            f"{p['new']['peak_rss_mib']:.0f} |"
+        )
+    if r.get("in_process"):
+        lines += [
+            "",
+            "## A sweep point in-process, imports excluded (QP building and solving only)",
+            "",
+            "| point | pairing | old CPU (s) | new CPU (s) | new / old |",
+            "|---:|---|---:|---:|---:|",
+        ]
+        for row in r["in_process"]:
+            lines.append(
+                f"| {row['point']} | {row['pairing']} | {row['old_cpu_s']:.2f} | "
+                f"{row['new_cpu_s']:.2f} | {row['cpu_ratio']:.2f} |"
+            )
+    sc = r.get("scaling")
+    if sc:
+        lines += [
+            "",
+            "## Scaling (new path; one process per run)",
+            "",
+            "| run | grid | nodes | steps | CPU per step (s) | QPs per step | peak RSS (MiB) |",
+            "|---|---:|---:|---:|---:|---:|---:|",
+        ]
+        for row in sc["rows"]:
+            lines.append(
+                f"| {row['run']} | {row['grid']}x{row['grid']} | {row['nodes']} | {row['steps']} | "
+                f"{row['cpu_per_step_s']:.4f} | {row['qps_per_step']:.1f} | "
+                f"{row['peak_rss_mib']:.0f} |"
+            )
+        lines += [
+            "",
+            "Log-log exponent of CPU per step against nodes: "
+            + ", ".join(f"{k} {v:.2f}" for k, v in sc["exponents"].items())
+            + ".",
+            "",
+        ]
+    lines += ["## Targets", "", "| target | measured | met |", "|---|---|---|"]
+    for t in r["targets"]:
+        lines.append(f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else 'NO'} |")
+    return "\n".join(lines) + "\n"
+
+
+def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    small = [row for row in r["per_solve"] if row["size"] <= 4]
+    if small:
+        worst = max(row["ratio"] for row in small)
+        out.append(
+            {
+                "target": f"per solve, players of 1-4 nodes <= {TARGETS['per_solve']}x",
+                "measured": f"worst {worst:.2f}",
+                "met": worst <= TARGETS["per_solve"],
+            }
+        )
+    for name, p in r["processes"].items():
+        if name.startswith("sweep point") or name.startswith("coal run"):
+            goal = TARGETS["sweep_point" if name.startswith("sweep") else "coal_run"]
+            out.append(
+                {
+                    "target": f"{name}: CPU <= {goal}x",
+                    "measured": f"{p['cpu_ratio']:.2f}",
+                    "met": p["cpu_ratio"] <= goal,
+                }
+            )
+        if name.startswith("laptop sweep chunk"):
+            out.append(
+                {
+                    "target": f"{name}: peak RSS < {TARGETS['rss_mib']:.0f} MiB",
+                    "measured": f"{p['new']['peak_rss_mib']:.0f} MiB (old "
+                    f"{p['old']['peak_rss_mib']:.0f})",
+                    "met": p["new"]["peak_rss_mib"] < TARGETS["rss_mib"],
+                }
+            )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a small smoke run")
+    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--no-scaling", action="store_true")
+    args = parser.parse_args(argv)
+    from coal.config import load_config
+    from coal.results import atomic_write_text
+
+    quick = args.quick
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    r: dict[str, Any] = {
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        "commit": commit,
+        "load_start": [round(v, 1) for v in os.getloadavg()],
+    }
+    config = load_config(overrides={"steps": 10} if quick else None)
+    print("[speed] per solve ...", flush=True)
+    r["per_solve"] = per_solve(
+        config, [1, 2, 4] if quick else [1, 2, 4, 8, 16], 10 if quick else 200
+    )
+    space = ROOT / "config" / "sweep" / ("smoke.yaml" if quick else "laptop.yaml")
+    repeats = 1 if quick else 3
+    r["processes"] = {}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        old = baseline_tree(tmp)
+        print("[speed] coal run ...", flush=True)
+        run_cmd = [
+            *COAL,
+            "run",
+            "--scheme",
+            "coo",
+            "--cost",
+            "b",
+            "--no-progress",
+            "--out",
+            str(tmp / "r.json"),
+        ] + (["--set", "steps=10"] if quick else [])
+        r["processes"]["coal run --scheme coo --cost b"] = old_vs_new(run_cmd, old, repeats)
+        sweep = [
+            *COAL,
+            "sweep",
+            "--space",
+            str(space),
+            "--no-progress",
+            "--out",
+            str(tmp / "s.csv"),
+        ]
+        for pairing, i in sweep_points(space).items():
+            print(f"[speed] sweep point {i} ({pairing}) ...", flush=True)
+            r["processes"][f"sweep point {i} ({pairing} pairing)"] = old_vs_new(
+                [*sweep, "--points", f"{i}:{i + 1}"], old, repeats
+            )
+        r["in_process"] = []
+        for i in sweep_points(space).values():
+            print(f"[speed] sweep point {i} in-process ...", flush=True)
+            r["in_process"].append(sweep_point_solvers(space, i, repeats))
+        chunk = 4 if quick else 10  # config/workflow.yaml: sweep_chunk_size 10
+        print("[speed] sweep chunk ...", flush=True)
+        r["processes"][f"laptop sweep chunk (points 0:{chunk})"] = old_vs_new(
+            [*sweep, "--points", f"0:{chunk}"], old, 1
+        )
+    if not args.no_scaling:
+        grids = [4, 8] if quick else [4, 8, 16]
+        steps = {4: 10, 8: 10, 16: 6, 32: 3} if quick else {4: 50, 8: 30, 16: 10, 32: 4}
+        r["scaling"] = scaling(grids, steps)
+    r["targets"] = targets(r)
+    args.out.mkdir(parents=True, exist_ok=True)
+    if r.get("scaling"):
+        plot(r["scaling"], args.out / "scaling.png")
+    atomic_write_text(args.out / "speed.json", json.dumps(r, indent=1) + "\n")
+    atomic_write_text(args.out / "speed.md", markdown(r))
+    print(markdown(r))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
