@@ -13,7 +13,7 @@ import yaml
 import coal
 
 SRC = Path(coal.__file__).resolve().parent
-CORE = sorted(p for p in SRC.glob("*.py") if p.name not in ("cli.py", "__init__.py"))
+CORE = sorted(p for p in SRC.glob("*.py") if p.name != "__init__.py")
 STUDY = sorted((SRC / "study").glob("*.py"))
 #: Modules that are command lines, not libraries.
 ENTRY_POINTS = {SRC / "cli.py", SRC / "study" / "cli.py", SRC / "study" / "sweep_cli.py"}

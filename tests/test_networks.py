@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -252,7 +254,18 @@ def test_cli_runs_a_network_file(tmp_path: Path, capsys: pytest.CaptureFixture[s
         ),
         ({**RING, "nodes": 0}, "nodes = 0 is not allowed"),
         ({**RING, "sources": [{"node": 9, "max": None}]}, "node 9 is outside"),
-        ({**RING, "sources": [{"node": 0, "max": -1}]}, "sources entry"),
+        ({**RING, "sources": [{"node": 0, "max": -0.12}]}, "sources[0].max = -0.12 is not allowed"),
+        ({**RING, "sources": [{"node": 0, "max": 0}]}, "sources[0].max = 0 is not allowed"),
+        ({**RING, "sources": [{"node": 0, "max": float("nan")}]}, "sources[0].max = nan"),
+        ({**RING, "sinks": [{"node": 4, "max": float("inf")}]}, "sinks[0].max = inf"),
+        ({**RING, "sinks": [{"node": 4, "max": "abc"}]}, "sinks[0].max = 'abc' is not allowed"),
+        ({**RING, "sources": [{"node": 0.5}]}, "sources[0].node = 0.5 is not allowed"),
+        ({**RING, "sources": [{"node": 0, "flow": 1}]}, "sources[0] has unknown key 'flow'"),
+        ({**RING, "sources": []}, "sources = [] is not allowed: water must enter somewhere"),
+        (
+            {**RING, "sources": [{"node": 0, "max": 0.1}, {"node": 0, "max": 0.2}]},
+            "node 0 has two sources",
+        ),
         ({**RING, "colour": "red"}, "unknown key 'colour'"),
         ({k: v for k, v in RING.items() if k != "links"}, "key 'links' is missing"),
         ({**RING, "positions": [[0, 0]]}, "positions has 1 entries"),
@@ -270,11 +283,48 @@ def test_cli_refuses_a_bad_network_file(
     assert "Traceback" not in err and not out.exists()
 
 
-def test_network_file_that_is_not_yaml_is_refused(tmp_path: Path) -> None:
+def test_network_file_that_is_not_yaml_is_refused_in_one_line_naming_the_file(
+    tmp_path: Path,
+) -> None:
     bad = tmp_path / "net.yaml"
     bad.write_bytes(b"nodes: [1, 2\n")
-    with pytest.raises(NetworkError, match="cannot be read"):
+    with pytest.raises(NetworkError, match="cannot be read: invalid YAML at line") as info:
         load_network(bad)
+    message = str(info.value)
+    assert str(bad) in message and "\n" not in message and "unicode string" not in message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"sources": [(0, "abc")]}, r"sources\[0\]\.max = 'abc' is not allowed"),
+        ({"sources": [(0, -1.0)]}, r"sources\[0\]\.max = -1\.0 is not allowed"),
+        ({"sources": [(0, math.nan)]}, r"sources\[0\]\.max = nan is not allowed"),
+        ({"sources": [(9, None)]}, r"sources\[0\] node 9 is outside 0\.\.2"),
+        ({"sources": [(0, None)], "sinks": [(2, None), (2, 1.0)]}, "node 2 has two sinks"),
+        ({"sources": [(0, None)], "sinks": [("x", None)]}, r"sinks\[0\] node 'x'"),
+        ({"sources": [0]}, r"sources\[0\] = 0 is not allowed: a pair \(node, max\)"),
+        ({"n_nodes": "6", "sources": [(0, None)]}, "n_nodes = '6' is not allowed"),
+        ({"sources": [(0, None)], "links": [(0, 7)]}, r"links\[0\] node 7 is outside"),
+        ({"sources": [(0, None)], "input_max": "big"}, "input_max = 'big' is not allowed"),
+        ({"sources": [(0, None)], "positions": [(0, "a")] * 3}, r"positions\[0\]\[1\]"),
+    ],
+)
+def test_from_links_refuses_bad_arguments_naming_them(kwargs: dict[str, Any], match: str) -> None:
+    args: dict[str, Any] = {"n_nodes": 3, "links": [(0, 1), (1, 2)], **kwargs}
+    with pytest.raises(NetworkError, match=match) as info:
+        FlowNetwork.from_links(**args)
+    assert "Flow(" not in str(info.value)  # the house style, not a dataclass repr
+
+
+def test_a_flow_outside_the_network_is_named_by_its_label() -> None:
+    with pytest.raises(NetworkError, match=r"flow u\(src->9\) \(owner 9\) refers to a node"):
+        FlowNetwork(2, (Flow(9, None, 9), Flow(0, 0, 1), Flow(1, 1, 0)), ((0, 1),), 1.0)
+
+
+def test_one_source_per_node_and_distinct_nodes_are_fine() -> None:
+    net = FlowNetwork.from_links(3, [(0, 1), (1, 2)], sources=[(0, 0.1), (2, None)])
+    assert net.sources == (0, 2)
 
 
 # ------------------------------------------------------------------ plots

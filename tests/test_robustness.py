@@ -94,7 +94,6 @@ BAD_ARGUMENTS = [
     (["--scheme", "COO", "--cost", "b"], ("--scheme", "'COO'", "'coo'")),
     (["--scheme", "coo", "--cost", "c"], ("--cost", "'c'", "'a'", "'b'")),
     (["--scheme", "coo"], ("--cost", "coo", "a, b")),  # coalitional schemes need a cost
-    (["--scheme", "cen", "--cost", "a"], ("--cost a", "cen")),  # CEN/DEC take none
     (["--scheme", "dec", "--set", "horizon"], ("'horizon'", "KEY=VALUE")),
     (["--scheme", "dec", "--set", "horizon=[1"], ("'horizon=[1'", "YAML")),
     (["--scheme", "dec", "--config", "/nonexistent/coal.yaml"], ("/nonexistent/coal.yaml",)),

@@ -13,8 +13,7 @@ replication study (Table I, the claims, the calibration, the robustness sweep,
 the figures) lives in :mod:`coal.study`, which the core never imports.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
+from coal._version import __version__
 from coal.bank import ControllerBank
 from coal.bargaining import BargainingEvent, register_criterion, register_pairing
 from coal.coalitions import Coalition
@@ -25,11 +24,6 @@ from coal.network import Flow, FlowNetwork, NetworkError, grid_network, load_net
 from coal.results import SimulationResult
 from coal.scheme import SCHEMES, Scheme, SchemeError
 from coal.simulate import simulate
-
-try:  # the one place the version is written is pyproject.toml
-    __version__ = version(__name__)
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "unknown"
 
 __all__ = [
     "SCHEMES",

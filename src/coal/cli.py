@@ -1,39 +1,75 @@
 """Command line: ``coal run --scheme coo --cost b [--network FILE.yaml] --out result.json``.
 
-Also ``coal seeds`` (one scheme over pairing seeds), ``coal sweep`` (the
-robustness study), ``coal keys`` (the settable parameters) and ``coal --version``.
+The core's commands are ``coal run`` (one closed-loop simulation) and ``coal keys``
+(the settable parameters), plus ``coal --version``. Every other command (``coal
+seeds``, ``coal sweep``, ``coal check``, ...) belongs to the replication study and
+is added through the entry-point group ``coal.commands``: each entry point names a
+function ``register(subparsers, common)`` that adds its subcommands, with
+``common`` (the parent parser holding ``--config`` and ``--set``) as a parent where
+they take parameters, and sets ``handler`` (``args -> exit status``) as a default;
+``args.argv`` is the command line as given.
+So the core never imports :mod:`coal.study`, one ``coal`` command reaches every
+command, and a package can add commands without editing this file.
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import os
 import sys
 from collections.abc import Sequence
+from importlib.metadata import entry_points
 from pathlib import Path
 
-from coal import __version__
-from coal.config import ConfigError, load_config, load_schema, parse_overrides
+from coal._version import __version__
+from coal.config import Config, ConfigError, load_config, load_schema, parse_overrides
 from coal.mpc import SolverError
 from coal.network import FlowNetwork, NetworkError, load_network
-from coal.scheme import COST_INDICES, RULES, Scheme, SchemeError
-from coal.simulate import simulate
+from coal.scheme import COST_INDICES, RULES, Scheme
+from coal.simulate import GRID_KEYS, simulate
 
-__all__ = ["main"]
+__all__ = ["COMMAND_GROUP", "check_out", "common_parser", "load_run_config", "main", "scheme_of"]
+
+#: The entry-point group whose members add commands to ``coal`` (see the module docstring).
+COMMAND_GROUP = "coal.commands"
+
+_COST_HELP = (
+    "cooperation-cost index of coo/cir: a = (|P1|+|P2|)^2, b = n_l1 + n_l2 + 1 (Sec. V); "
+    "cen and dec have no cooperation cost, so with them it is ignored, with a note"
+)
 
 
-def _parser() -> argparse.ArgumentParser:
+def common_parser() -> argparse.ArgumentParser:
+    """Return the parent parser of ``--config`` and ``--set``, shared by every command."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
+    p.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
+        help="override one parameter, e.g. --set horizon=12 (repeatable; see `coal keys`)",
+    )
+    return p
+
+
+def _parser(plugins: bool = True) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="coal",
         description=(
-            "Coalitional MPC (Fele, Maestre & Camacho, ACC 2015): simulate the storage grid "
-            "under centralized, decentralized or coalitional control."
+            "Coalitional MPC (Fele, Maestre & Camacho, ACC 2015): simulate a network of "
+            "storage nodes (the paper's grid, or your own with --network) under centralized, "
+            "decentralized or coalitional control, and run the replication study."
         ),
     )
     p.add_argument("--version", action="version", version=f"coal {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    common = common_parser()
     run = sub.add_parser(
         "run",
+        parents=[common],
         help="run one closed-loop simulation and write its result record as JSON",
         description=(
             "Run one closed-loop simulation. Parameters come from the packaged defaults, "
@@ -43,94 +79,64 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     run.add_argument("--scheme", required=True, choices=RULES, help="control scheme")
-    run.add_argument(
-        "--cost",
-        choices=COST_INDICES,
-        default=None,
-        help="cooperation-cost index for coo/cir: a = (|P1|+|P2|)^2, b = n_l1 + n_l2 + 1",
-    )
-    run.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
-    run.add_argument(
-        "--set",
-        metavar="KEY=VALUE",
-        action="append",
-        default=[],
-        dest="overrides",
-        help="override one parameter, e.g. --set horizon=12 (repeatable)",
-    )
+    run.add_argument("--cost", choices=COST_INDICES, default=None, help=_COST_HELP)
     run.add_argument(
         "--network",
         metavar="FILE",
         default=None,
-        help="YAML network file (nodes, links, sources, sinks, positions) instead of the grid",
+        help="YAML network file (nodes, links, sources, sinks, positions) instead of the "
+        "grid; the grid's keys (grid_size, input_max, source_max) then cannot be set",
     )
-    run.add_argument("--out", metavar="FILE", required=True, help="where to write the result JSON")
-    run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-
-    seeds = sub.add_parser(
-        "seeds",
-        help="run a scheme once per pairing seed and write a JSON summary of the costs",
-        description="Run one scheme for each pairing seed (controllers compiled once) and "
-        "write the per-seed accumulated costs, their mean and spread.",
-    )
-    seeds.add_argument("--scheme", required=True, choices=RULES, help="control scheme")
-    seeds.add_argument("--cost", choices=COST_INDICES, default=None, help="cost index for coo/cir")
-    seeds.add_argument("--config", metavar="FILE", default=None, help="YAML file of parameters")
-    seeds.add_argument(
-        "--set",
-        metavar="KEY=VALUE",
-        action="append",
-        default=[],
-        dest="overrides",
-        help="override one parameter (repeatable)",
-    )
-    seeds.add_argument(
-        "--seeds",
-        metavar="N",
-        type=int,
-        nargs="+",
+    run.add_argument(
+        "--out",
+        metavar="FILE",
         required=True,
-        help="pairing seeds, e.g. --seeds 0 1 2",
+        help="where to write the result JSON (missing parent directories are created)",
     )
-    seeds.add_argument(
-        "--out", metavar="FILE", required=True, help="where to write the summary JSON"
-    )
-
-    sub.add_parser(
+    run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    run.set_defaults(handler=_run)
+    keys = sub.add_parser(
         "keys",
         help="list the parameters that --set accepts, with their meaning",
-        description="List every experiment parameter, its default and its meaning.",
+        description="List every experiment parameter, its default, its meaning and its values.",
     )
-    # -- coal sweep: the robustness study's batch runner (coal.study.sweep_cli, lazily) --
-    sweep = sub.add_parser(
-        "sweep",
-        help="evaluate Table I and the claims at every point of a parameter space (CSV)",
-        description="Evaluate the points of a space file (config/sweep/*.yaml) and write one "
-        "CSV row per point, in the design's order.",
-    )
-    from coal.study.sweep_cli import add_sweep_arguments
-
-    add_sweep_arguments(sweep)
+    keys.set_defaults(handler=_keys)
+    if plugins:
+        for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda e: e.name):
+            ep.load()(sub, common)
     return p
+
+
+#: The core's own commands: they parse without loading any plugin, so ``coal run``
+#: runs exactly the core (the workflow tracks its imports as a rule's inputs).
+_CORE_COMMANDS = ("run", "keys")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``coal`` command; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    _hint_set_syntax(argv)
-    args = _parser().parse_args(argv)
-    if args.command == "keys":
-        print(_keys_help())
+    if argv in (["--version"], ["-V"]):  # answered before any parser or plugin is built
+        print(f"coal {__version__}")
         return 0
-    if args.command == "seeds":
-        return _seeds(args)
-    if args.command == "sweep":
-        return _sweep(args)
+    _hint_set_syntax(argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    args = _parser(plugins=first not in _CORE_COMMANDS).parse_args(argv)
+    args.argv = argv  # a plugin's handler may re-parse its own command line
+    status: int = args.handler(args)
+    return status
+
+
+def _keys(_args: argparse.Namespace) -> int:
+    print(_keys_help())
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
-        config = load_config(args.config, parse_overrides(args.overrides))
-        scheme = _scheme(args.scheme, args.cost)
+        config = load_run_config(args, network=args.network)
+        scheme = scheme_of(args.scheme, args.cost)
         network = _network(args.network, config.sampling_time)
-        _check_out(args.out)
+        check_out(args.out)
         if sys.stderr.isatty() and not args.no_progress:
             from tqdm import tqdm
 
@@ -142,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 result = simulate(config, scheme, network=network, progress=tick)
         else:
             result = simulate(config, scheme, network=network)
-    except (ConfigError, SchemeError, NetworkError, SolverError) as exc:
+    except (ConfigError, NetworkError, SolverError) as exc:
         print(f"coal: error: {exc}", file=sys.stderr)
         return 2
     try:
@@ -157,43 +163,76 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _seeds(args: argparse.Namespace) -> int:
-    import json
+def load_run_config(args: argparse.Namespace, network: str | None = None) -> Config:
+    """Return the configuration of ``--config FILE`` and each ``--set KEY=VALUE``.
 
-    from coal.results import atomic_write_text
-    from coal.study.seeds import seed_summary
+    An unknown ``--set`` key is refused with the nearest allowed key; with a
+    ``network`` file, so is a key that only describes the paper's grid.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key, the value and what is allowed.
+
+    """
+    overrides = parse_overrides(args.overrides)
+    allowed = list(load_schema()["properties"])
+    for key in overrides:
+        if key not in allowed:
+            near = difflib.get_close_matches(key, allowed, n=1)
+            hint = f"did you mean {near[0]!r}? " if near else ""
+            raise ConfigError(
+                f"unknown config key {key!r} (value {overrides[key]!r}); {hint}"
+                f"allowed keys: {', '.join(sorted(allowed))} (coal keys lists them)"
+            )
+    if network is not None:
+        given = dict.fromkeys(overrides) | dict.fromkeys(_file_keys(args.config))
+        for key in (k for k in given if k in GRID_KEYS):
+            raise ConfigError(
+                f"{key} is not allowed with --network: it describes the paper's grid, and the "
+                f"network file {network!r} replaces the grid (set bounds in the file: "
+                "sources[].max, sinks[].max, input_max)"
+            )
+    return load_config(args.config, overrides)
+
+
+def _file_keys(path: str | None) -> list[str]:
+    """Return the keys a ``--config`` file sets (none if unreadable: load_config says why)."""
+    if path is None:
+        return []
+    import yaml
 
     try:
-        config = load_config(args.config, parse_overrides(args.overrides))
-        if any(s < 0 for s in args.seeds):
-            raise ConfigError(f"--seeds {args.seeds} is not allowed: seeds must be >= 0")
-        scheme = _scheme(args.scheme, args.cost)
-        _check_out(args.out)
-        summary = seed_summary(config, scheme, args.seeds)
-    except (ConfigError, SchemeError, SolverError) as exc:
-        print(f"coal: error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        atomic_write_text(args.out, json.dumps(summary, indent=1) + "\n")
-    except OSError as exc:
-        print(f"coal: error: cannot write --out {args.out!r}: {exc.strerror}", file=sys.stderr)
-        return 2
-    print(
-        f"{scheme.label} over {len(args.seeds)} seeds: mean "
-        f"{summary['mean']:.6g}, std {summary['std']:.3g} -> {args.out}"
-    )
-    return 0
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return []
+    return [str(k) for k in data] if isinstance(data, dict) else []
 
 
-def _sweep(args: argparse.Namespace) -> int:
-    """``coal sweep``: lazily imports the study's batch runner (not needed by ``coal run``)."""
-    from coal.study.sweep_cli import sweep_run
+def scheme_of(rule: str, cost: str | None) -> Scheme:
+    """Return the scheme of ``--scheme`` and ``--cost``.
 
-    return sweep_run(args)
+    ``--cost`` is required for COO and CIR. With CEN or DEC, which pay no
+    cooperation cost, it is ignored with a note on stderr, so that one set of
+    flags can loop over every scheme.
+    """
+    if rule in ("coo", "cir") and cost is None:
+        raise ConfigError(f"--cost is required for --scheme {rule}: one of a, b")
+    if rule in ("cen", "dec") and cost is not None:
+        print(
+            f"coal: note: --cost {cost} is ignored with --scheme {rule} "
+            "(only coo and cir pay a cooperation cost)",
+            file=sys.stderr,
+        )
+        cost = None
+    return Scheme.of(rule, cost)
 
 
-def _check_out(out: str) -> None:
-    """Refuse an ``--out`` that cannot be written, before any simulation runs."""
+def check_out(out: str) -> None:
+    """Refuse an ``--out`` that cannot be written, before any simulation runs.
+
+    Missing parent directories are allowed: the writer creates them.
+    """
     path = Path(out)
     if path.is_dir():
         raise ConfigError(f"--out {out!r} is not allowed: it is a directory, give a file path")
@@ -206,22 +245,13 @@ def _check_out(out: str) -> None:
         raise ConfigError(f"--out {out!r} is not allowed: {str(parent)!r} is not writable")
 
 
-def _scheme(rule: str, cost: str | None) -> Scheme:
-    """Return the scheme of ``--scheme`` and ``--cost`` (the CLI words a missing cost)."""
-    if rule in ("coo", "cir") and cost is None:
-        raise ConfigError(f"--cost is required for --scheme {rule}: one of a, b")
-    if rule in ("cen", "dec") and cost is not None:
-        raise ConfigError(f"--cost {cost} is not allowed with --scheme {rule}")
-    return Scheme.of(rule, cost)
-
-
 def _network(path: str | None, sampling_time: float) -> FlowNetwork | None:
     """Return the network of ``--network FILE``, or ``None`` for the configured grid."""
     return None if path is None else load_network(path, sampling_time)
 
 
 def _keys_help() -> str:
-    """Every settable key with its default and meaning, for ``coal keys`` and ``run --help``."""
+    """Every settable key with its default, meaning and values, for ``coal keys`` and ``--help``."""
     import yaml
 
     from coal.config import DEFAULTS_PATH
@@ -229,7 +259,10 @@ def _keys_help() -> str:
     defaults = yaml.safe_load(DEFAULTS_PATH.read_text())
     lines = ["settable keys (--set KEY=VALUE; null, none or None for no value):"]
     for key, prop in load_schema()["properties"].items():
-        lines.append(f"  {key} (default {defaults.get(key)!r}): {prop['description']}")
+        line = f"  {key} (default {defaults.get(key)!r}): {prop['description']}"
+        if "enum" in prop:
+            line += f" One of: {', '.join(str(v) for v in prop['enum'])}."
+        lines.append(line)
     return "\n".join(lines)
 
 

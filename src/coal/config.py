@@ -1,7 +1,8 @@
 """The experiment's parameters: one frozen, validated record.
 
-The defaults live in ``config/defaults.yaml`` and the allowed values in
-``config/schema.yaml``, both shipped inside the package. The Snakemake workflow
+The defaults live in ``coal/config/defaults.yaml`` and the allowed values in
+``coal/config/schema.yaml``, both shipped inside the package (in the source
+tree, ``src/coal/config/``). The Snakemake workflow
 validates against the same schema, so the CLI and the workflow accept exactly
 the same configurations.
 """
@@ -43,10 +44,55 @@ class ConfigError(ValueError):
 class Config:
     """Every parameter of one closed-loop experiment (Sec. V of the paper).
 
-    Field meanings, units and allowed values are documented in
-    ``config/schema.yaml``; the reasons behind the defaults in
-    ``config/defaults.yaml``. Build instances with :func:`load_config` or
+    The allowed values are the package's ``coal/config/schema.yaml`` (``coal keys``
+    lists them); the reasons behind the defaults are in ``coal/config/defaults.yaml``
+    (both in ``src/coal/config/``). Build instances with :func:`load_config` or
     :meth:`replace`, which validate; the constructor validates as well.
+
+    Attributes
+    ----------
+    grid_size
+        G: the network is a G x G grid of storage nodes (the paper: 4); ``None``
+        when the network is given (``coal run --network``, ``simulate(network=...)``).
+    sampling_time
+        Ts of eq. (15), time units per step.
+    horizon
+        Np, the prediction horizon of every MPC, in steps (eq. (3), (9)).
+    state_weight
+        Q = state_weight * I in eq. (2).
+    input_weight
+        R = input_weight * I in eq. (2).
+    setpoint
+        x-bar, the level every node is regulated to (the paper: 0.5).
+    initial_state
+        x(0) of every node (the paper: 0.25).
+    input_max
+        Common upper bound of every neighbour-to-neighbour flow and of the sink;
+        ``None`` for none.
+    source_max
+        Upper bound of the pump from the source into the grid's top-left node;
+        ``None`` for none.
+    steps
+        T, the length of the closed-loop simulation, in steps.
+    bargaining_period
+        Steps between two bargaining instants (Sec. III).
+    coalition_lifetime
+        Steps after its last merger at which a coalition dissolves into singletons.
+    pairing
+        How players are paired at a bargaining instant: ``'random'``,
+        ``'imbalance'`` or ``'sequential'`` (:data:`coal.bargaining.PAIRINGS`).
+    seed
+        Seed of the random pairing.
+    standing_chi
+        chi_i of a standing player in eq. (8): ``'index'`` applies the cost index
+        to the player itself, ``'zero'`` charges nothing.
+    table_cost
+        The accumulated cost Table I reports: ``'stage'`` (eq. (16) summed) or
+        ``'stage_plus_chi'`` (adds the cooperation costs paid).
+    polish
+        Polish every interior-point solution on its active set (removes the
+        sqrt(tol) leak through inactive flows).
+
     """
 
     grid_size: int | None

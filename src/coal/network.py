@@ -16,6 +16,7 @@ such network.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -106,11 +107,13 @@ class FlowNetwork:
 
     def __post_init__(self) -> None:
         if isinstance(self.n_nodes, bool) or not isinstance(self.n_nodes, int | np.integer):
-            raise NetworkError(f"n_nodes must be an integer >= 1, got {self.n_nodes!r}")
+            raise NetworkError(f"n_nodes = {self.n_nodes!r} is not allowed: an integer >= 1")
         if self.n_nodes < 1:
-            raise NetworkError(f"n_nodes must be >= 1, got {self.n_nodes}")
-        if not self.sampling_time > 0:
-            raise NetworkError(f"sampling_time must be > 0, got {self.sampling_time}")
+            raise NetworkError(f"n_nodes = {self.n_nodes} is not allowed: an integer >= 1")
+        if not _is_number(self.sampling_time) or not self.sampling_time > 0:
+            raise NetworkError(
+                f"sampling_time = {self.sampling_time!r} is not allowed: a number > 0"
+            )
         if not self.a:
             object.__setattr__(self, "a", (1.0,) * self.n_nodes)
         if len(self.a) != self.n_nodes:
@@ -132,7 +135,10 @@ class FlowNetwork:
                 or (f.src is not None and f.src not in nodes)
                 or (f.dst is not None and f.dst not in nodes)
             ):
-                raise NetworkError(f"flow {f} refers to a node outside 0..{self.n_nodes - 1}")
+                raise NetworkError(
+                    f"flow {f.label()} (owner {f.owner}) refers to a node outside "
+                    f"0..{self.n_nodes - 1}"
+                )
             if f.src is not None and f.src != f.owner:
                 # Sec. V: each agent manipulates its own outflows only.
                 raise NetworkError(
@@ -140,8 +146,10 @@ class FlowNetwork:
                 )
             if f.src is None and f.dst is None:
                 raise NetworkError(f"flow {f.label()} joins no node")
-            if not f.upper > 0:
-                raise NetworkError(f"flow {f.label()} has upper bound {f.upper}; it must be > 0")
+            if not f.upper > 0:  # NaN fails too
+                raise NetworkError(
+                    f"flow {f.label()} has upper bound {f.upper}: it must be > 0 (inf: none)"
+                )
             if f.src is not None and f.dst is not None:
                 if f.src == f.dst:
                     raise NetworkError(f"flow {f.label()} leaves and enters the same node")
@@ -154,7 +162,19 @@ class FlowNetwork:
         if idle:
             raise NetworkError(f"node {idle[0]} has no flow (nodes without flows: {idle[:10]})")
         if not self.sources:
-            raise NetworkError("the network has no source (a flow with src None)")
+            raise NetworkError(
+                "the network has no source: give at least one node an inflow from outside "
+                "(sources: [{node: 0, max: null}])"
+            )
+        # One pump per node: two would be one pump whose bound is their sum, so refuse
+        # the ambiguity rather than guess which the user meant.
+        for kind, ends in (("source", self.sources), ("sink", self.sinks)):
+            twice = sorted({n for n in ends if ends.count(n) > 1})
+            if twice:
+                raise NetworkError(
+                    f"node {twice[0]} has two {kind}s: give each node at most one {kind} "
+                    f"(one {kind} whose max is their sum)"
+                )
         unreachable = [i for i in nodes if self.hop_distance[i] < 0]
         if unreachable:
             raise NetworkError(
@@ -192,7 +212,8 @@ class FlowNetwork:
         links
             Undirected links ``(i, j)``, ``i != j``, each at most once.
         sources, sinks
-            ``(node, max)`` pairs; ``max`` is the flow's upper bound or ``None``.
+            ``(node, max)`` pairs; ``max`` is the flow's upper bound, a number > 0,
+            or ``None`` for none. At most one source and one sink per node.
         sampling_time
             Ts > 0.
         input_max
@@ -207,35 +228,43 @@ class FlowNetwork:
         FlowNetwork
             The validated network.
 
+        Raises
+        ------
+        NetworkError
+            Naming the argument and entry at fault, e.g. ``sources[0].max = 'abc' is not
+            allowed: a number > 0 or None``.
+
         """
+        n_nodes = _node_count(n_nodes)
         pairs: list[Link] = []
-        for link in links:
+        for k, link in enumerate(links):
             if len(link) != 2:
-                raise NetworkError(f"link {list(link)} must have two nodes")
-            i, j = (int(v) for v in link)
+                raise NetworkError(f"links[{k}] = {list(link)} is not allowed: two nodes [i, j]")
+            i, j = (_node(v, f"links[{k}]", n_nodes) for v in link)
             if i == j:
                 raise NetworkError(f"link {[i, j]} joins node {i} to itself")
             if (min(i, j), max(i, j)) in {(min(p), max(p)) for p in pairs}:
                 raise NetworkError(f"link {[i, j]} is given twice")
             pairs.append((i, j))
-        ub = math.inf if input_max is None else float(input_max)
-        out: list[list[Flow]] = [[] for _ in range(max(n_nodes, 0))]
+        terminals = {
+            key: [_terminal(t, f"{key}[{k}]", n_nodes) for k, t in enumerate(rows)]
+            for key, rows in (("sources", sources), ("sinks", sinks))
+        }
+        ub = _bound(_max(input_max, "input_max"))
+        out: list[list[Flow]] = [[] for _ in range(n_nodes)]
         for i, j in pairs:
             for s, d in ((i, j), (j, i)):
-                if 0 <= s < n_nodes:
-                    out[s].append(Flow(owner=s, src=s, dst=d, upper=ub))
-                else:
-                    raise NetworkError(f"link {[i, j]} refers to a node outside 0..{n_nodes - 1}")
-        flows = [Flow(owner=n, src=None, dst=n, upper=_bound(m)) for n, m in sources]
+                out[s].append(Flow(owner=s, src=s, dst=d, upper=ub))
+        flows = [Flow(owner=n, src=None, dst=n, upper=m) for n, m in terminals["sources"]]
         flows += [f for node_flows in out for f in node_flows]
-        flows += [Flow(owner=n, src=n, dst=None, upper=_bound(m)) for n, m in sinks]
+        flows += [Flow(owner=n, src=n, dst=None, upper=m) for n, m in terminals["sinks"]]
         return cls(
             n_nodes=n_nodes,
             flows=tuple(flows),
             links=tuple(sorted((min(i, j), max(i, j)) for i, j in pairs)),
-            sampling_time=float(sampling_time),
-            a=tuple(float(v) for v in a),
-            positions=tuple((float(p[0]), float(p[1])) for p in positions),
+            sampling_time=_number(sampling_time, "sampling_time"),
+            a=tuple(_number(v, f"a[{k}]") for k, v in enumerate(a)),
+            positions=tuple(_position(p, f"positions[{k}]") for k, p in enumerate(positions)),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -374,6 +403,52 @@ def _bound(value: float | None) -> float:
     return math.inf if value is None else float(value)
 
 
+def _node_count(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise NetworkError(f"n_nodes = {value!r} is not allowed: an integer >= 1")
+    return int(value)
+
+
+def _node(value: object, where: str, n_nodes: int) -> int:
+    """Return a node index in ``0..n_nodes-1``; ``where`` names the entry in messages."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise NetworkError(f"{where} node {value!r} is not allowed: an integer node index")
+    if not 0 <= value < n_nodes:
+        raise NetworkError(f"{where} node {value} is outside 0..{n_nodes - 1}")
+    return int(value)
+
+
+def _max(value: object, where: str) -> float | None:
+    """Return an upper bound: a finite number > 0, or ``None`` for none."""
+    if value is None:
+        return None
+    if not _is_number(value) or not float(value) > 0:  # type: ignore[arg-type]
+        raise NetworkError(
+            f"{where} = {value!r} is not allowed: a finite number > 0, or null for none"
+        )
+    return float(value)  # type: ignore[arg-type]
+
+
+def _terminal(entry: object, where: str, n_nodes: int) -> tuple[int, float]:
+    """Return a ``(node, max)`` source or sink as a node and a bound (``inf``: none)."""
+    if isinstance(entry, str) or not isinstance(entry, Sequence) or len(entry) != 2:
+        raise NetworkError(f"{where} = {entry!r} is not allowed: a pair (node, max)")
+    node, bound = entry
+    return _node(node, where, n_nodes), _bound(_max(bound, f"{where}.max"))
+
+
+def _number(value: object, where: str) -> float:
+    if not _is_number(value):
+        raise NetworkError(f"{where} = {value!r} is not allowed: a finite number")
+    return float(value)  # type: ignore[arg-type]
+
+
+def _position(value: object, where: str) -> tuple[float, float]:
+    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
+        raise NetworkError(f"{where} = {value!r} is not allowed: a pair [x, y]")
+    return _number(value[0], f"{where}[0]"), _number(value[1], f"{where}[1]")
+
+
 def _finite(value: float) -> float | None:
     return None if math.isinf(value) else float(value)
 
@@ -489,12 +564,25 @@ def load_network(path: str | Path, sampling_time: float = 1.0) -> FlowNetwork:
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise NetworkError(f"network file {path}: cannot be read: {exc}") from None
+    except OSError as exc:
+        raise NetworkError(f"network file {path}: cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        reason = f"not UTF-8 ({exc.reason})"
+        raise NetworkError(f"network file {path}: cannot be read: {reason}") from None
+    except yaml.YAMLError as exc:
+        raise NetworkError(f"network file {path}: cannot be read: {_yaml_error(exc)}") from None
     try:
         return network_from_mapping(data, sampling_time)
     except NetworkError as exc:
         raise NetworkError(f"network file {path}: {exc}") from None
+
+
+def _yaml_error(exc: Exception) -> str:
+    """One line for a YAML syntax error: where (line, column) and what."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return f"invalid YAML{where}: {problem}"
 
 
 def network_from_mapping(data: Any, sampling_time: float = 1.0) -> FlowNetwork:
@@ -530,17 +618,28 @@ def network_from_mapping(data: Any, sampling_time: float = 1.0) -> FlowNetwork:
         rows = data.get(key, [])
         if not isinstance(rows, list):
             raise NetworkError(f"{key} = {rows!r} is not allowed: {NETWORK_KEYS[key]}")
+        if key == "sources" and not rows:
+            raise NetworkError(
+                "sources = [] is not allowed: water must enter somewhere, give at least one "
+                "source, e.g. sources: [{node: 0, max: null}]"
+            )
         out = []
-        for row in rows:
-            ok = isinstance(row, dict) and set(row) <= {"node", "max"} and "node" in row
-            node, bound = (row.get("node"), row.get("max")) if isinstance(row, dict) else (None, 0)
-            ok = ok and isinstance(node, int) and not isinstance(node, bool)
-            ok = ok and (bound is None or (_is_number(bound) and bound > 0))
-            if not ok or not isinstance(node, int):
-                raise NetworkError(f"{key} entry {row!r} is not allowed: {NETWORK_KEYS[key]}")
+        for k, row in enumerate(rows):
+            where = f"{key}[{k}]"
+            if not isinstance(row, dict) or "node" not in row:
+                allowed = "a mapping {node: i, max: <number or null>}"
+                raise NetworkError(f"{where} = {row!r} is not allowed: {allowed}")
+            extra = sorted(str(x) for x in row if x not in ("node", "max"))
+            if extra:
+                raise NetworkError(f"{where} has unknown key {extra[0]!r}: allowed keys node, max")
+            node = row["node"]
+            if isinstance(node, bool) or not isinstance(node, int):
+                raise NetworkError(
+                    f"{where}.node = {node!r} is not allowed: an integer in 0..{n - 1}"
+                )
             if not 0 <= node < n:
-                raise NetworkError(f"{key} entry {row!r}: node {node} is outside 0..{n - 1}")
-            out.append((int(node), None if bound is None else float(bound)))
+                raise NetworkError(f"{where}.node = {node}: node {node} is outside 0..{n - 1}")
+            out.append((node, _max(row.get("max"), f"{where}.max")))
         return out
 
     links = pairs("links", 2, int)
@@ -563,4 +662,5 @@ def network_from_mapping(data: Any, sampling_time: float = 1.0) -> FlowNetwork:
 
 
 def _is_number(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+    """Return whether ``v`` is a finite real number (numpy scalars included), not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)

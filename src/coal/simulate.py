@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-import coal
+from coal._version import __version__
 from coal.bank import ControllerBank
 from coal.bargaining import BargainingEvent, Criterion, PairingRule
 from coal.coalitions import Structure
@@ -168,5 +168,5 @@ def simulate(
             "max_qp_solves_per_step": bank.max_solves_per_step,
             "polish_rejected": bank.polish_rejected - rejected0,
         },
-        version=coal.__version__,
+        version=__version__,
     )

@@ -12,7 +12,7 @@ rule check:
     input:
         table=out("results/table1.json"),
         references=REFERENCES,
-        sources=sources("coal.study.cli", "coal.study.check"),
+        sources=sources("coal.cli", "coal.study.cli", "coal.study.check"),
     output:
         json=out("results/check.json"),
     log:
@@ -22,7 +22,7 @@ rule check:
         out("results/logs/benchmarks/check.tsv")
     params:
         python=PY,
-        module="coal.study.cli check",
+        module="coal.cli check",
         report_only="" if STRICT else "--report-only",
     shell:
         "{params.python} -m {params.module} --table {input.table:q} --references {input.references:q} "
@@ -34,7 +34,7 @@ rule claims:
     input:
         sims=[out(f"results/sim/{run}.json") for run in RUNS],
         seeds=[out(f"results/seeds/{run}.json") for run in COALITIONAL],
-        sources=sources("coal.study.cli", "coal.study.claims"),
+        sources=sources("coal.cli", "coal.study.cli", "coal.study.claims"),
     output:
         json=out("results/claims.json"),
     log:
@@ -44,7 +44,7 @@ rule claims:
         out("results/logs/benchmarks/claims.tsv")
     params:
         python=PY,
-        module="coal.study.cli claims",
+        module="coal.cli claims",
         report_only="" if STRICT else "--report-only",
     shell:
         "{params.python} -m {params.module} --results {input.sims:q} --seeds {input.seeds:q} "
@@ -54,7 +54,7 @@ rule claims:
 rule run_config:
     """Record the run's configuration, and what differs from the reference, in its tree."""
     input:
-        sources=sources("coal.study.cli", "coal.study.experiment"),
+        sources=sources("coal.cli", "coal.study.cli", "coal.study.experiment"),
     output:
         json=out("results/config.json"),
     log:
@@ -68,7 +68,7 @@ rule run_config:
             )
         ),
     shell:
-        "{params.python} -m coal.study.cli record --record {params.record} "
+        "{params.python} -m coal.cli record --record {params.record} "
         "--out {output.json:q} > {log:q} 2>&1"
 
 

@@ -29,7 +29,7 @@ rule sim:
 rule seeds:
     """A coalitional scheme once per pairing seed: the COO/CIR means of Table I."""
     input:
-        sources=sources("coal.cli"),
+        sources=sources("coal.cli", "coal.study.seeds_cli"),
     output:
         json=out("results/seeds/{run}.json"),
     log:

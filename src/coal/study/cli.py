@@ -1,4 +1,4 @@
-"""The study's command line, run by the workflow's rules: ``python -m coal.study.cli COMMAND``.
+"""The study's command line, run by the workflow's rules: ``coal COMMAND``.
 
 * ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
 * ``claims``: evaluate the seven claims of Sec. V (rule ``claims``);
@@ -10,6 +10,10 @@ The library modules (:mod:`~coal.study.check`, :mod:`~coal.study.claims`,
 reads the files and reports, with exit status 0 (pass), 1 (a check failed) or
 2 (bad input). With ``--report-only`` (an experiment's check) a failed check
 is reported and written the same way, with exit status 0.
+
+The commands reach the one ``coal`` command through the entry point
+``coal.commands`` (:func:`register`); ``python -m coal.study.cli COMMAND``, the
+old spelling, still works and says so.
 """
 
 from __future__ import annotations
@@ -20,10 +24,11 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from coal.results import SimulationResult, atomic_write_text
 
-__all__ = ["main"]
+__all__ = ["main", "register"]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -167,5 +172,30 @@ def _record(args: argparse.Namespace) -> int:
     return 0
 
 
+def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
+    """Add every command of :func:`_parser` to ``coal`` (entry point ``coal.commands``).
+
+    Each becomes ``coal COMMAND`` with the same options (copied as a parent), and
+    runs through :func:`main`, so that the two spellings cannot drift apart.
+    """
+    del common  # these commands read result files, not experiment parameters
+    own = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in own._choices_actions}
+    for name, parser in own.choices.items():
+        cmd = subparsers.add_parser(
+            name, parents=[parser], add_help=False, help=helps.get(name),
+            description=parser.description,
+        )  # fmt: skip
+        cmd.set_defaults(handler=_from_coal)
+
+
+def _from_coal(args: argparse.Namespace) -> int:
+    return main(args.argv)
+
+
 if __name__ == "__main__":  # pragma: no cover
+    print(
+        "coal: note: `python -m coal.study.cli COMMAND` is deprecated; run `coal COMMAND`",
+        file=sys.stderr,
+    )
     raise SystemExit(main())

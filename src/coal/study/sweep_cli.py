@@ -17,8 +17,9 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-__all__ = ["add_sweep_arguments", "main", "sweep_run"]
+__all__ = ["add_sweep_arguments", "main", "register", "sweep_run"]
 
 
 def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,6 +36,19 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
         help="write runtime_s here and leave the column empty in --out (byte-stable results)",
     )
     p.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+
+
+def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
+    """Add ``coal sweep`` to the ``coal`` command (entry point ``coal.commands``)."""
+    del common  # a space file holds the parameters
+    sweep = subparsers.add_parser(
+        "sweep",
+        help="evaluate Table I and the claims at every point of a parameter space (CSV)",
+        description="Evaluate the points of a space file (config/sweep/*.yaml) and write one "
+        "CSV row per point, in the design's order.",
+    )
+    add_sweep_arguments(sweep)
+    sweep.set_defaults(handler=sweep_run)
 
 
 def sweep_run(args: argparse.Namespace) -> int:
