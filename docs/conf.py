@@ -4,6 +4,7 @@ from importlib.metadata import version as _version
 
 project = "coal"
 author = "The coal developers"
+copyright = author  # the footer's (c) line; no year, so the build never depends on the date
 release = _version("coal")
 version = release
 

@@ -410,3 +410,44 @@ def test_a_format_1_result_still_loads_onto_the_grid() -> None:
     old = SimulationResult.from_dict(d)
     assert old.network == r.network == grid_network(3, 1.0, None, config.source_max)
     np.testing.assert_array_equal(old.states, r.states)
+
+
+def test_sources_and_sinks_are_drawn_by_their_own_node_with_a_legend() -> None:
+    """On a ring, each marker is nearer its own node than any other (not a fixed offset)."""
+    from coal.study.figures import TERMINAL_OFFSET, plot_coalitions, terminal_positions
+
+    n = 8
+    ring = [(2 * np.cos(2 * np.pi * i / n), 2 * np.sin(2 * np.pi * i / n)) for i in range(n)]
+    net = FlowNetwork.from_links(
+        n, [(i, (i + 1) % n) for i in range(n)], sources=[(0, None), (3, 0.2)],
+        sinks=[(5, None), (0, None)], positions=ring,
+    )  # fmt: skip
+    where = terminal_positions(net)
+    for kind, nodes in (("source", net.sources), ("sink", net.sinks)):
+        for xy, node in zip(where[kind], nodes, strict=True):
+            d = np.hypot(*(net.layout - xy).T)
+            assert d.argmin() == node and np.isclose(d[node], TERMINAL_OFFSET), (kind, node)
+            # outside the ring, or (node 0's sink, beside its source) off the source's marker
+            assert np.hypot(*xy) > 2 or kind == "sink"
+    assert not np.allclose(where["source"][0], where["sink"][1])  # node 0 has both
+    # the paper's grid keeps its corners: the source up-left of node 0, the sink down-right
+    grid = grid_network(4)
+    g = terminal_positions(grid)
+    np.testing.assert_allclose(
+        g["source"][0], grid.layout[0] + TERMINAL_OFFSET * np.array([-1, 1]) / np.sqrt(2)
+    )
+    np.testing.assert_allclose(
+        g["sink"][0], grid.layout[15] + TERMINAL_OFFSET * np.array([1, -1]) / np.sqrt(2)
+    )
+
+    r = simulate(load_config(overrides=FAST), "coo_b", network=net)
+    fig = plot_coalitions(r, [0, 3])
+    snapshot = fig.axes[0]
+    markers = [
+        c.get_paths()[0].vertices.round(3).tobytes()
+        for c in snapshot.collections
+        if len(c.get_offsets()) and not any(np.allclose(c.get_offsets()[0], p) for p in net.layout)
+    ]
+    assert len(markers) == 2 and len(set(markers)) == 2  # sources, sinks: two shapes
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["source (inflow)", "sink (outflow)"]

@@ -1,12 +1,23 @@
-"""The paper's two figures, drawn from simulation results.
+"""The paper's two figures, drawn from simulation results: the drawing API.
 
 * :func:`plot_states` is Fig. 1: the 16 state trajectories under each scheme.
 * :func:`plot_coalitions` is Fig. 2: snapshots of the grid under COO(b) with
   the enabled links and the coalitions, and the number of enabled links per step.
+* :func:`save_figure` writes a figure as PNG and PDF, byte-reproducibly;
+  :func:`snapshot_steps` picks the snapshots' steps.
 
-Both work on any network: nodes are coloured by their hop distance from the
-sources (computed on the graph) and drawn at the network's positions (the
-grid layout for the paper's grid, layers by hop distance otherwise).
+Plotting is part of the study, not of the core (``import coal`` never loads
+matplotlib), so these are imported from here::
+
+    from coal.study.figures import plot_coalitions, plot_states, save_figure, snapshot_steps
+
+Both figures work on any network, your own included: nodes are coloured by
+their hop distance from the sources (computed on the graph) and drawn at the
+network's positions (the grid layout for the paper's grid, layers by hop
+distance otherwise). Sources (a triangle) and sinks (a square) each have their
+own marker, in the legend, drawn just outside their node, on the side facing
+away from the network's centre (:func:`terminal_positions`), so that on a ring
+each marker sits by its own node.
 Importing this module does not choose a matplotlib backend; the workflow runs
 with ``MPLBACKEND=Agg``. Figures are saved by :func:`save_figure` with the
 metadata that carries a date or a version removed, so that a rerun writes
@@ -25,6 +36,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from coal.network import FlowNetwork
@@ -38,6 +50,7 @@ __all__ = [
     "plot_states",
     "save_figure",
     "snapshot_steps",
+    "terminal_positions",
 ]
 
 #: Levels are drawn on a binary grid of 2^-20 (about 1e-6 of a level, a thousandth of
@@ -52,6 +65,17 @@ PLOT_GRID = 2.0**-20
 #: (CEN ends within ~1e-13 of the set-point) and are reported as 0, so that the
 #: sentences of :func:`describe_states` do not change with the machine either.
 ERROR_NOISE = 1e-9
+
+#: Distance, in layout units, from a node to the marker of its source or sink: outside
+#: the node's disc, and less than half the grid's spacing of 1.
+TERMINAL_OFFSET = 0.64
+
+#: Marker, colour, size and legend label of the external flows (see :func:`plot_coalitions`):
+#: black, since the coalitions take the colour cycle.
+_TERMINAL_STYLE: dict[str, tuple[str, str, float, str]] = {
+    "source": ("^", "k", 34.0, "source (inflow)"),
+    "sink": ("s", "k", 22.0, "sink (outflow)"),
+}
 
 #: Metadata that would otherwise embed a version string or a creation date.
 _METADATA = {
@@ -211,8 +235,42 @@ def plot_coalitions(result: SimulationResult, steps: Sequence[int]) -> Figure:
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
+    handles = [
+        Line2D([], [], ls="", marker=marker, color=colour, label=label)
+        for kind, (marker, colour, _, label) in _TERMINAL_STYLE.items()
+        if getattr(net, f"{kind}s")
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     fig.suptitle(f"Coalitions under {result.label}")
     return fig
+
+
+def terminal_positions(net: FlowNetwork) -> dict[str, NDArray[np.float64]]:
+    """Return where to draw each source and sink: ``{'source': (n, 2), 'sink': (n, 2)}``.
+
+    Each marker sits :data:`TERMINAL_OFFSET` from its node (rows in the order of
+    ``net.sources`` and ``net.sinks``), in the direction from the centre of the
+    layout to the node, so that it falls outside the network on a grid, a ring or
+    a line. A node at the centre takes the upper left (source) or lower right
+    (sink); a node with both turns its sink a quarter turn clockwise from its source.
+    """
+    pos = net.layout
+    centre = pos.mean(axis=0)
+    out: dict[str, NDArray[np.float64]] = {}
+    for kind, nodes, fallback in (
+        ("source", net.sources, (-1.0, 1.0)),
+        ("sink", net.sinks, (1.0, -1.0)),
+    ):
+        xy = np.zeros((len(nodes), 2))
+        for r, node in enumerate(nodes):
+            d = pos[node] - centre
+            if np.hypot(*d) < 1e-9:
+                d = np.asarray(fallback)
+            if kind == "sink" and node in net.sources:
+                d = np.array([d[1], -d[0]])  # clockwise, off its source's marker
+            xy[r] = pos[node] + TERMINAL_OFFSET * d / np.hypot(*d)
+        out[kind] = xy
+    return out
 
 
 def _draw_snapshot(
@@ -245,14 +303,14 @@ def _draw_snapshot(
             edgecolors="0.3",
             c="white" if alone else [colours(int(label[i]) % 10)],
         )
-    # Sources enter from the upper left of their node, sinks leave to the lower right.
-    for node in net.sources:
-        ax.scatter(pos[node, 0] - 0.45, pos[node, 1] + 0.45, marker="v", s=30, c="C0", zorder=3)
-    for node in net.sinks:
-        ax.scatter(pos[node, 0] + 0.45, pos[node, 1] - 0.45, marker="v", s=30, c="C0", zorder=3)
+    for kind, xy in terminal_positions(net).items():
+        if len(xy):
+            marker, colour, size, _ = _TERMINAL_STYLE[kind]
+            ax.scatter(xy[:, 0], xy[:, 1], marker=marker, s=size, c=colour, zorder=3)
     ax.set_title(f"k = {k}: {len(enabled)} links", fontsize=9)
-    ax.set_xlim(pos[:, 0].min() - 0.7, pos[:, 0].max() + 0.7)
-    ax.set_ylim(pos[:, 1].min() - 0.7, pos[:, 1].max() + 0.7)
+    pad = TERMINAL_OFFSET + 0.25
+    ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
+    ax.set_ylim(pos[:, 1].min() - pad, pos[:, 1].max() + pad)
     ax.set_aspect("equal")
     ax.axis("off")
 
