@@ -109,10 +109,14 @@ lock: $(READY)
 
 # JupyterLab on notebooks/, from environment-lab.lock, with the kernel `coal`
 # registered inside .venv-lab (JUPYTER_PATH puts it first, so no per-user
-# Jupyter state can shadow it).
+# Jupyter state can shadow it). As root (containers, CI) jupyter refuses to start
+# without --allow-root, so it is passed, and said, when the effective uid is 0.
+LAB_UID ?= $(shell id -u)
+LAB_ROOT := $(if $(filter 0,$(LAB_UID)),--allow-root)
 lab: $(LAB_READY)
+	$(if $(LAB_ROOT),@echo "make lab: running as root (uid 0, e.g. a container): passing --allow-root to jupyter lab")
 	JUPYTER_PATH=$(abspath $(LAB_VENV))/share/jupyter JUPYTER_PLATFORM_DIRS=1 \
-		$(LAB_BIN)/jupyter lab --ServerApp.root_dir=notebooks $(LAB_ARGS)
+		$(LAB_BIN)/jupyter lab --ServerApp.root_dir=notebooks $(LAB_ROOT) $(LAB_ARGS)
 
 $(LAB_READY): environment-lab.lock pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else \

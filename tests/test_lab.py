@@ -103,6 +103,26 @@ def test_lab_lock_adds_jupyterlab_and_agrees_with_the_jobs_lock() -> None:
 # ---------------------------------------------------------------- `make lab`
 
 
+@pytest.mark.parametrize(("uid", "root"), [("0", True), ("1000", False)])
+def test_make_lab_passes_allow_root_exactly_when_root(uid: str, root: bool) -> None:
+    if shutil.which("make") is None:
+        pytest.fail("make is not installed")
+    proc = subprocess.run(
+        ["make", "--no-print-directory", "-n", "lab", f"LAB_UID={uid}"],
+        cwd=REPO, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    launch = next(line for line in proc.stdout.splitlines() if "jupyter lab" in line)
+    assert ("--allow-root" in launch) == root, proc.stdout
+    assert ("running as root" in proc.stdout) == root, proc.stdout
+
+
+def test_every_notebook_runs_in_the_coal_kernel() -> None:
+    for path in sorted((REPO / "notebooks").glob("*.ipynb")):
+        spec = json.loads(path.read_text())["metadata"]["kernelspec"]
+        assert spec["name"] == "coal" and spec["display_name"] == "Python (coal)", path.name
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -125,8 +145,7 @@ def test_make_lab_serves_jupyterlab_with_the_coal_kernel(tmp_path: Path) -> None
         f"--no-browser --ServerApp.ip=127.0.0.1 --ServerApp.port={port} "
         f"--ServerApp.port_retries=0 --IdentityProvider.token={token}"
     )
-    if os.geteuid() == 0:  # CI on this machine runs as root; jupyter refuses without this
-        args += " --allow-root"
+    # As root (CI on this machine), `make lab` itself must pass --allow-root: none here.
     env = {k: v for k, v in os.environ.items() if not k.startswith(("JUPYTER", "SNAKEMAKE"))}
     # No user or machine Jupyter state is read or written.
     env |= {
@@ -159,6 +178,8 @@ def test_make_lab_serves_jupyterlab_with_the_coal_kernel(tmp_path: Path) -> None
                 time.sleep(0.5)
         assert status == 200, f"no answer from {base}/api/status:\n{log.read_text()[-4000:]}"
         assert "started" in json.loads(body)
+        said = "passing --allow-root to jupyter lab" in log.read_text()
+        assert said == (os.geteuid() == 0), log.read_text()[-4000:]
 
         # Without the token the API refuses, so the token is what guards the server.
         with pytest.raises(urllib.error.HTTPError) as refused:
