@@ -135,6 +135,8 @@ def test_a_config_error_is_one_line_naming_the_key(override: str, message: str) 
     lines = [line for line in out.splitlines() if "invalid configuration" in line]
     assert len(lines) == 1 and message in lines[0], out[-3000:]
     assert "additionalProperties" not in out and "properties:" not in out
+    # the one line is all: no WorkflowError header, no traceback lines
+    assert "WorkflowError" not in out and 'File "' not in out, out[-3000:]
 
 
 def test_an_experiment_dry_run_plans_only_its_own_directory() -> None:
@@ -347,3 +349,32 @@ def test_a_fresh_clone_reproduces_the_committed_bytes(tmp_path: Path, coretype: 
     assert (clone / "results/sim/cen.json").is_file()
     status = _git(clone, "status", "--porcelain")
     assert status == "", status + _git(clone, "diff", "--stat")
+
+
+# ---------------------------------------------------------------- the check's report
+
+
+def test_the_check_prints_the_digits_that_tell_two_values_apart() -> None:
+    from coal.study.check import Comparison, distinct
+
+    assert distinct(14012.0, 14000.0) == ("1.401e+04", "1.4e+04")
+    assert distinct(14012.0, 14000.0, digits=5) == ("14012", "14000")
+    assert distinct(14000.4, 14000.0, digits=5) == ("14000.4", "14000")
+    assert distinct(0.5, 0.5) == ("0.5", "0.5")
+    c = Comparison("COO(b)", 14000.0, "Table I, ACC 2015", 0.01, 14000.4, 0.4 / 14000, True)
+    assert "reproduced 14000.4 vs paper 14000" in c.message()
+    # at the tolerance's edge the percentage shows the decisive digits
+    edge = Comparison("CEN", 100.0, "Table I", 0.01, 101.00001, 1.00001e-2, False)
+    assert "+1.000010 %" in edge.message()
+
+
+@pytest.mark.parametrize("report_only", [True, False])
+def test_an_experiments_failed_check_says_it_exits_0(report_only: bool) -> None:
+    from coal.study.check import REPORT_ONLY_NOTE, Comparison, report_markdown
+
+    failed = [Comparison("CEN", 100.0, "Table I", 0.01, 120.0, 0.2, False)]
+    passed = [Comparison("CEN", 100.0, "Table I", 0.01, 100.5, 0.005, True)]
+    md = report_markdown(failed, "t.json", "r.yaml", report_only=report_only)
+    assert "**FAIL" in md and (REPORT_ONLY_NOTE in md) == report_only
+    assert "exits 0" in REPORT_ONLY_NOTE and "strict=true" in REPORT_ONLY_NOTE
+    assert REPORT_ONLY_NOTE not in report_markdown(passed, "t.json", "r.yaml", report_only=True)

@@ -34,8 +34,13 @@ _WORKFLOW_KEYS = list(_WORKFLOW_SCHEMA["properties"])
 
 
 def _config_error(message):
-    """A WorkflowError of one line: Snakemake prints it under the file and line."""
-    return WorkflowError(f"invalid configuration: {message}")
+    """Print a bad configuration in one line and stop (exit status 1).
+
+    A raised WorkflowError would be printed with its file, line and two traceback
+    lines; the user needs only the key, the value and what is allowed.
+    """
+    print(f"invalid configuration: {message}", file=sys.stderr)
+    raise SystemExit(1)
 
 
 def _validate_config(cfg):

@@ -1,11 +1,12 @@
 """The reference check: every reproduced Table I number within its tolerance.
 
-``python -m coal.study.cli check --table results/table1.json --references references.yaml
+``coal check --table results/table1.json --references references.yaml
 --md results/check.md --json results/check.json`` compares the reproduced
 value of each entry of ``references.yaml`` with the published one, using the
 values of the references file (not the copy inside the table, which could be
 stale). It writes a human-readable report and a JSON verdict, and exits 1,
-naming every entry out of tolerance, when any is.
+naming every entry out of tolerance, when any is; an experiment's check
+(``--report-only``) reports the same and exits 0, and its report says so.
 """
 
 from __future__ import annotations
@@ -17,7 +18,27 @@ from typing import Any
 
 from coal.study.tables import Reference
 
-__all__ = ["Comparison", "compare", "report_markdown"]
+__all__ = ["Comparison", "compare", "distinct", "report_markdown"]
+
+#: What an experiment's report adds under its verdict: its FAIL does not fail the run.
+REPORT_ONLY_NOTE = (
+    "This is an experiment's check (`--report-only`): a FAIL is reported here and the "
+    "workflow still exits 0, since exploring other parameters is not an error. Run with "
+    "`--config strict=true` to make it fail."
+)
+
+
+def distinct(a: float, b: float, digits: int = 4) -> tuple[str, str]:
+    """Format ``a`` and ``b`` with the fewest significant digits (>= ``digits``) that differ.
+
+    So that a log never says ``1.4e+04 vs 1.4e+04`` of two different numbers;
+    equal numbers keep ``digits``.
+    """
+    for d in range(digits, 18):
+        fa, fb = f"{a:.{d}g}", f"{b:.{d}g}"
+        if fa != fb or a == b:
+            return fa, fb
+    return repr(a), repr(b)
 
 
 @dataclass(frozen=True)
@@ -54,9 +75,10 @@ class Comparison:
         if self.rel_diff is None or not math.isfinite(self.rel_diff):
             return f"{self.label}: reproduced value {self.reproduced!r} is not a finite number"
         verdict = "" if self.passed else " out of tolerance:"
+        repro, paper = distinct(self.reproduced, self.paper, digits=5)
         return (
-            f"{self.label}:{verdict} reproduced {self.reproduced:.4g} vs paper "
-            f"{self.paper:.4g} ({self.source}), relative difference {100 * self.rel_diff:+.2f} % "
+            f"{self.label}:{verdict} reproduced {repro} vs paper {paper} ({self.source}), "
+            f"relative difference {_percent(self.rel_diff, self.tolerance)} "
             f"{'within' if self.passed else 'exceeds'} ± {100 * self.tolerance:.2f} %"
         )
 
@@ -87,8 +109,22 @@ def compare(
     return out
 
 
-def report_markdown(comparisons: Sequence[Comparison], table: str, references: str) -> str:
-    """Return the human-readable report of :func:`compare`."""
+def _percent(rel: float, tolerance: float) -> str:
+    """Return a relative difference in %, with the decimals that compare it with ``tolerance``."""
+    text = f"{100 * rel:+.2f} %"
+    if abs(rel) != tolerance and f"{100 * abs(rel):.2f}" == f"{100 * tolerance:.2f}":
+        text = f"{100 * rel:+.6f} %"  # at the edge: the digits that decide pass or fail
+    return text
+
+
+def report_markdown(
+    comparisons: Sequence[Comparison], table: str, references: str, *, report_only: bool = False
+) -> str:
+    """Return the human-readable report of :func:`compare`.
+
+    With ``report_only`` (an experiment's check) the report says, under a FAIL,
+    that the run still exits 0 (:data:`REPORT_ONLY_NOTE`).
+    """
     failed = [c for c in comparisons if not c.passed]
     head = "PASS" if not failed else f"FAIL ({len(failed)} of {len(comparisons)} out of tolerance)"
     lines = [
@@ -96,6 +132,7 @@ def report_markdown(comparisons: Sequence[Comparison], table: str, references: s
         "",
         f"**{head}**: `{table}` against `{references}`.",
         "",
+        *([REPORT_ONLY_NOTE, ""] if failed and report_only else []),
         "| Entry | Paper | Source | Reproduced | Rel. diff. | Tolerance | Result |",
         "|---|---:|---|---:|---:|---:|:---:|",
     ]
