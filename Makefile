@@ -60,16 +60,21 @@ bench: $(READY)
 # One page with every figure, table, check and rendered notebook of the last run,
 # each with its caption (workflow/report/); run the workflow first. It is built
 # even when the check fails: the check's report is a log and is kept. The
-# robustness study is on it once its committed preset has been run.
+# robustness study is on it once its committed preset has been run here, i.e. once
+# Snakemake holds a run record of its summary (.snakemake/metadata/, keyed by the
+# path's urlsafe base64). Snakemake's per-file "Missing metadata" warnings are summed
+# up in one line (workflow/scripts/report.py).
 # The page lists the configuration it is given: pass the run's, e.g.
 # REPORT_CONFIG="steps=30 experiment=short" REPORT=experiments/short/report.html, after
 # `snakemake --config steps=30 experiment=short` (an experiment's page stays in its tree).
-REPORT_TARGETS ?= all $(if $(wildcard results/robustness/laptop/summary.md),robustness)
+ROBUSTNESS_RECORD = .snakemake/metadata/$(shell printf %s results/robustness/laptop/summary.md \
+	| base64 -w0 | tr '+/' '-_')
+REPORT_TARGETS ?= all $(if $(wildcard $(ROBUSTNESS_RECORD)),robustness)
 REPORT_CONFIG ?=
 REPORT ?= results/report.html
 report: $(READY)
-	$(BIN)/snakemake --report $(REPORT) $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
-		-- $(REPORT_TARGETS)
+	$(BIN)/python workflow/scripts/report.py $(BIN)/snakemake --report $(REPORT) \
+		$(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) -- $(REPORT_TARGETS)
 
 # The API reference from the numpydoc docstrings; any Sphinx warning fails the build.
 docs: $(READY)

@@ -54,6 +54,12 @@ rule robustness_analysis:
                 caption="../report/notebook_robustness.rst",
                 category="Rendered notebooks",
             ),
+            **{
+                fig: report(
+                    ROBUSTNESS[fig], caption="../report/robustness_figures.rst", category="Robustness"
+                )
+                for fig in ("fig_space", "fig_claims", "fig_sensitivity")
+            },
         },
     log:
         notebook=out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.ipynb"),

@@ -20,7 +20,23 @@ rule custom_network:
         sources=notebook_sources("notebooks/custom_network.ipynb"),
         renderer=RENDERER,
     output:
-        **CUSTOM_NETWORK,
+        **{
+            **CUSTOM_NETWORK,
+            # `make report`: the tutorial's figures and rendered notebook on the page
+            **{
+                key: report(
+                    CUSTOM_NETWORK[key],
+                    caption="../report/custom_network_figures.rst",
+                    category="Tutorial",
+                )
+                for key in ("states_png", "coalitions_png")
+            },
+            "html": report(
+                CUSTOM_NETWORK["html"],
+                caption="../report/notebook_custom_network.rst",
+                category="Rendered notebooks",
+            ),
+        },
     log:
         notebook="results/notebooks/custom_network.ipynb",
         stderr="results/logs/custom_network.log",

@@ -57,7 +57,7 @@ def strip_timings(nb: nbformat.NotebookNode) -> None:
 
 
 def exporter() -> HTMLExporter:
-    """The HTML exporter: the lab template without CDN scripts, tagged cells removed."""
+    """Return the HTML exporter: the lab template without CDN scripts, tagged cells removed."""
     html = HTMLExporter(
         template_name="lab",
         extra_loaders=[jinja2.DictLoader({"offline.html.j2": _OFFLINE})],
