@@ -37,8 +37,12 @@ LAB_ARGS ?=
 
 .PHONY: reproduce test bench lint lock setup lab lock-lab report test-slurm docs
 
+# Snakemake can exit 0 after Ctrl-C with its targets unbuilt (workflow/scripts/
+# sigint_repro.py); run_workflow.py reports an interrupted or unfinished run as a failure.
+# WORKFLOW_ARGS: targets and options, e.g. WORKFLOW_ARGS="robustness --config sweep=smoke".
+WORKFLOW_ARGS ?=
 reproduce: $(READY)
-	$(BIN)/snakemake -j$(JOBS)
+	$(BIN)/python workflow/scripts/run_workflow.py $(BIN)/snakemake -j$(JOBS) $(WORKFLOW_ARGS)
 
 test: $(READY)
 	$(BIN)/python -m pytest

@@ -1,5 +1,13 @@
 """Shared fixtures: small, fast configurations and cached closed-loop runs.
 
+Child processes (Snakemake, make, papermill) are started with :func:`spawn` or
+:func:`run_child`: each in its own process group, with SIGINT, SIGTERM and SIGHUP at
+their default dispositions (a test run started in the background by a
+non-interactive shell inherits SIGINT *ignored*, and so would every child: an
+interrupt test would then interrupt nothing, and Snakemake would finish and exit 0;
+see workflow/scripts/sigint_repro.py), and every group still alive is ended when the
+session ends, whether it ends normally, by an exception or by SIGTERM/SIGHUP.
+
 Hypothesis profiles (select with ``HYPOTHESIS_PROFILE``):
 
 * ``default``: no deadline (the first solve of a player compiles its QP, so
@@ -9,9 +17,15 @@ Hypothesis profiles (select with ``HYPOTHESIS_PROFILE``):
 
 from __future__ import annotations
 
+import atexit
 import os
-from collections.abc import Callable
+import signal
+import subprocess
+import time
+from collections.abc import Callable, Sequence
 from functools import cache
+from types import FrameType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -97,3 +111,108 @@ def grid3() -> FlowNetwork:
 def rng() -> np.random.Generator:
     """A fixed-seed generator for test data."""
     return np.random.default_rng(20150701)
+
+
+# ---------------------------------------------------------------- child processes
+
+#: Process groups started by :func:`spawn` and not yet ended (their leaders' pids).
+_GROUPS: set[int] = set()
+_CHILD_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_handlers_installed = False
+
+
+def _child_setup() -> None:  # runs in the child, before exec
+    for sig in _CHILD_SIGNALS:
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def group_alive(pgid: int) -> bool:
+    """Whether any process of group ``pgid`` still exists (zombies of ours reaped first)."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - a process of another user reused the id
+        return True
+    return True
+
+
+def _wait_empty(pgid: int, seconds: float) -> bool:
+    """Wait until group ``pgid`` is empty, reaping its leader if it is our child."""
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            os.waitpid(pgid, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        if not group_alive(pgid):
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+
+
+def end_group(pgid: int, grace: float = 5.0) -> None:
+    """End process group ``pgid``: SIGTERM, then SIGKILL if it outlives ``grace`` seconds."""
+    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(pgid, sig)
+        except ProcessLookupError:
+            break
+        if _wait_empty(pgid, wait):
+            break
+    _GROUPS.discard(pgid)
+
+
+def _end_all() -> None:
+    for pgid in sorted(_GROUPS):
+        end_group(pgid)
+
+
+def _on_fatal_signal(signum: int, _frame: FrameType | None) -> None:
+    """End every child group, then die of the same signal, as without this handler."""
+    _end_all()
+    signal.signal(signum, signal.SIG_DFL)
+    os.kill(os.getpid(), signum)
+
+
+def _install_handlers() -> None:
+    global _handlers_installed
+    if _handlers_installed:
+        return
+    _handlers_installed = True
+    atexit.register(_end_all)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) in (signal.SIG_DFL, None):
+            signal.signal(sig, _on_fatal_signal)
+
+
+def spawn(argv: Sequence[str], **kwargs: Any) -> subprocess.Popen[Any]:
+    """Start ``argv`` in its own process group, ended at the latest when the session ends.
+
+    ``kwargs`` go to :class:`subprocess.Popen`. The child's SIGINT, SIGTERM and SIGHUP
+    are at their defaults, so ``os.killpg(proc.pid, signal.SIGINT)`` is a Ctrl-C.
+    """
+    _install_handlers()
+    proc = subprocess.Popen(list(argv), start_new_session=True, preexec_fn=_child_setup, **kwargs)
+    _GROUPS.add(proc.pid)
+    return proc
+
+
+def run_child(
+    argv: Sequence[str], *, timeout: float | None = None, **kwargs: Any
+) -> subprocess.CompletedProcess[Any]:
+    """:func:`subprocess.run` through :func:`spawn`: the whole group is ended when it returns.
+
+    On a timeout (or any exception) the group is ended first, then the exception is
+    raised; after a normal exit, whatever the child left running in its group is ended.
+    """
+    proc = spawn(argv, **kwargs)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:
+        end_group(proc.pid)
+        proc.wait()
+        raise
+    end_group(proc.pid)
+    return subprocess.CompletedProcess(list(argv), proc.returncode, out, err)

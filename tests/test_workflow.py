@@ -29,6 +29,7 @@ from coal.study.check import compare
 from coal.study.figures import snapshot_steps
 from coal.study.notebook import ParameterError, require_file, require_files, require_int
 from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
+from conftest import group_alive, run_child, spawn
 
 REPO = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -70,11 +71,12 @@ def _env(root: Path) -> dict[str, str]:
 
 
 def _snakemake(root: Path, *args: str, check: bool = False) -> subprocess.CompletedProcess[str]:
-    proc = subprocess.run(
+    proc = run_child(
         [PY, "-m", "snakemake", *args],
         cwd=root,
         env=_env(root),
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
         timeout=TIMEOUT,
     )
@@ -112,13 +114,14 @@ def _digests(root: Path) -> dict[str, str]:
 
 def _interrupt(root: Path, sig: signal.Signals) -> None:
     """Start the small workflow, kill its whole process group with ``sig`` mid-run."""
-    proc = subprocess.Popen(
+    # spawn(): its own group, with SIGINT at its default even when this test run inherited
+    # it ignored (started in the background), so that the signal is a real Ctrl-C.
+    proc = spawn(
         [PY, "-m", "snakemake", "-j2", *SMALL, "--", *SMALL_TARGETS],
         cwd=root,
         env=_env(root),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        start_new_session=True,
     )
     deadline = time.monotonic() + 600
     while not list(root.glob(f"{SMALL_OUT}/results/sim/*.json")):  # one job done, others running
@@ -130,13 +133,62 @@ def _interrupt(root: Path, sig: signal.Signals) -> None:
     proc.wait(timeout=300)
     if sig == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
-    # Under SIGINT Snakemake 9 sometimes exits 0 (seen twice in full-suite runs on a loaded
-    # machine, never alone): what must hold is that the interrupted run left no target that
-    # looks finished, and that the rerun below equals a clean run.
+    # Snakemake's exit 0 after SIGINT, seen in full-suite runs, was the test run's inherited
+    # SIGINT disposition (ignored: the suite ran in the background), which every child
+    # inherited, so nothing was interrupted (workflow/scripts/sigint_repro.py shows both
+    # cases). With the default disposition an interrupted run must fail.
+    assert proc.returncode != 0, "the interrupted run claims success"
     assert not (root / SMALL_OUT / "results/table1.json").exists(), "the interrupted run finished"
 
 
 # ---------------------------------------------------------------- fast unit tests
+
+
+_CHILD_TEST = """
+import os, sys, time
+from pathlib import Path
+from conftest import spawn
+
+def test_leaves_children_running():
+    sleeper = [sys.executable, "-c", "import os, time; os.fork(); time.sleep(300)"]
+    groups = [spawn(sleeper).pid, spawn(sleeper).pid]  # each leader has a child of its own
+    Path(os.environ["PGIDS"]).write_text(" ".join(map(str, groups)))
+    if os.environ["HOW"] != "exit":
+        time.sleep(300)
+"""
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGHUP", "exit"])
+def test_the_harness_ends_every_child_group_however_the_session_ends(
+    tmp_path: Path, how: str
+) -> None:
+    """A pytest session stopped by SIGTERM (``make test-slurm`` under an outer timeout),
+    SIGHUP, or ending normally, leaves none of the process groups it started."""
+    test = tmp_path / "test_child.py"
+    test.write_text(_CHILD_TEST)
+    pgids = tmp_path / "pgids"
+    env = {**os.environ, "PYTHONPATH": str(REPO / "tests"), "PGIDS": str(pgids), "HOW": how}
+    session = spawn(
+        [PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (pgids.is_file() and pgids.read_text()):
+        assert session.poll() is None or how == "exit", "the inner session ended early"
+        assert time.monotonic() < deadline, "the inner test never started its children"
+        time.sleep(0.1)
+    groups = [int(v) for v in pgids.read_text().split()]
+    assert len(groups) == 2 and all(group_alive(g) for g in groups)
+    if how != "exit":
+        os.kill(session.pid, getattr(signal, how))  # the session only, not its group
+    session.wait(timeout=120)
+    if how != "exit":
+        assert session.returncode == -getattr(signal, how)  # it still dies of the signal
+    deadline = time.monotonic() + 30
+    while any(group_alive(g) for g in groups) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    alive = [g for g in groups if group_alive(g)]
+    assert not alive, f"process groups {alive} outlived the session ({how})"
 
 
 def test_references_file_is_well_formed() -> None:
@@ -314,7 +366,7 @@ def test_perturbed_result_fails_the_check_naming_the_entry(
         [
             PY,
             "-m",
-            "coal.study.cli",
+            "coal.cli",
             "check",
             "--table",
             str(tmp_path / "table1.json"),
@@ -499,3 +551,61 @@ def test_notebook_run_all_without_parameters_uses_the_reference(
     assert {p: (full_run / p).stat().st_mtime_ns for p in outputs} != mtimes  # rewritten
     assert {p: (full_run / p).read_bytes() for p in outputs} == before
     assert "Configuration: the reference." in executed.read_text()
+
+
+# ---------------------------------------------------------------- the entry point's verdict
+
+#: A stand-in for Snakemake that ignores SIGINT and exits 0, as Snakemake 9 can: its dry
+#: run reports PENDING jobs (0: "Nothing to be done").
+_FAKE_SNAKEMAKE = """
+import os, signal, sys, time
+if "--dry-run" in sys.argv:
+    n = int(os.environ["PENDING"])
+    stats = f"Job stats:\\njob count\\n--- ---\\nsim {n}\\ntotal {n}"
+    print("Nothing to be done." if n == 0 else stats)
+    sys.exit(0)
+signal.signal(signal.SIGINT, lambda *_: sys.exit(0))  # claims success on Ctrl-C
+open(os.environ["STARTED"], "w").close()
+time.sleep(float(os.environ["SECONDS"]))
+"""
+
+
+@pytest.mark.parametrize(
+    ("pending", "interrupt", "status", "message"),
+    [
+        (0, False, 0, None),
+        (3, False, 1, "Snakemake exited 0 but 3 jobs are still to run"),
+        (0, True, 130, "interrupted (SIGINT); Snakemake exited 0: the run is NOT complete"),
+    ],
+)
+def test_run_workflow_reports_an_interrupted_or_unfinished_run_as_a_failure(
+    tmp_path: Path, pending: int, interrupt: bool, status: int, message: str | None
+) -> None:
+    fake = tmp_path / "snakemake.py"
+    fake.write_text(_FAKE_SNAKEMAKE)
+    started = tmp_path / "started"
+    env = {
+        **os.environ, "PENDING": str(pending), "STARTED": str(started),
+        "SECONDS": "60" if interrupt else "0",
+    }  # fmt: skip
+    proc = spawn(
+        [PY, str(REPO / "workflow/scripts/run_workflow.py"), PY, str(fake), "-j2"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    if interrupt:
+        deadline = time.monotonic() + 60
+        while not started.exists():
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole foreground group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, err
+    assert (message is None and not err) or (message is not None and message in err), err
+
+
+def test_make_reproduce_goes_through_the_verdict() -> None:
+    dry = subprocess.run(
+        ["make", "--no-print-directory", "-n", "reproduce", "READY=Makefile"],
+        cwd=REPO, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert "workflow/scripts/run_workflow.py" in dry.stdout and "snakemake -j" in dry.stdout

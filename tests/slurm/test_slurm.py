@@ -38,6 +38,8 @@ from typing import TypeVar
 
 import pytest
 
+from conftest import run_child, spawn
+
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
 JUPYTER = Path(sys.prefix) / "share" / "jupyter"
@@ -137,7 +139,9 @@ def _snakemake(
 ) -> tuple[subprocess.CompletedProcess[str], float]:
     """Run snakemake in ``root``: the process (stderr folded into stdout) and its wall time."""
     start = time.monotonic()
-    proc = subprocess.run(
+    # run_child: its own process group, ended when it returns, on a timeout, or when this
+    # session ends (SIGTERM included), so no Snakemake outlives the test polling the cluster
+    proc = run_child(
         [PY, "-m", "snakemake", *args],
         cwd=root,
         env=_env(root),
@@ -154,7 +158,7 @@ def _snakemake(
 
 def _popen(root: Path, log: Path, *args: str) -> subprocess.Popen[bytes]:
     with log.open("wb") as out:
-        return subprocess.Popen(
+        return spawn(  # its own process group, ended at the latest with the session
             [PY, "-m", "snakemake", *args],
             cwd=root,
             env=_env(root),
