@@ -11,23 +11,27 @@ compete for the CPU meanwhile, as in a loaded test-suite run. It prints one line
 trial and a tally; a trial with exit status 0 is the bug (the run was interrupted
 before it could finish: with the sleeps below it needs about 4.5 s of jobs).
 
-What the source of Snakemake 9.27 shows (``snakemake/scheduling/job_scheduler.py``,
-``snakemake/executors/local.py``, ``snakemake/logging.py``):
+What it shows (Snakemake 9.27, this machine, 2 cores, 2026-12-16):
 
-* the scheduler turns a KeyboardInterrupt into "cancel and return False" only when
-  it is raised in its own loop;
-* the log handler (``ColorizingTextHandler.emit``) catches and drops
-  ``KeyboardInterrupt``: a SIGINT that arrives while the main thread is writing a
-  log line is lost;
-* a job whose future ends in KeyboardInterrupt is "silently ignored" (no error
-  callback, ``_callback``); with ``keep-going`` the scheduler, once nothing runs and
-  nothing is ready, returns ``not errors``, i.e. success, with jobs left undone (the
-  "remaining jobs" check is skipped under keep-going).
+* started with SIGINT at its default disposition (as from an interactive shell),
+  every interrupted trial failed: 10 of 10, with and without ``--load 2``
+  (exit status 1, or -2 when the signal came before Snakemake installed its
+  handler), and no trial claimed success;
+* started with SIGINT *ignored* (``--inherit-sigint`` from a process started in the
+  background by a non-interactive shell, which POSIX shells do for ``cmd &``):
+  3 of 3 trials exited 0 with every target built. An ignored disposition survives
+  ``exec`` and Python keeps it (it installs KeyboardInterrupt only where SIGINT is
+  at its default), so Snakemake and all its jobs ignore the Ctrl-C and the run
+  simply goes on.
 
-So whether an interrupted run exits 0 depends on where the main thread is when the
-signal lands, which load makes more varied. The project's entry points therefore
-decide themselves (workflow/scripts/run_workflow.py): a run that saw a signal, or
-after which a dry run still has work to do, is a failure whatever Snakemake returns.
+So the exit 0 seen in full-suite runs came from the suite being started in the
+background (a 30-minute run), never from a single test started in the foreground:
+the inherited disposition, not the load. Not a Snakemake bug (no upstream issue
+found; IDSIA/sacred#446 is the same POSIX behaviour in another tool). The test
+harness now starts children with SIGINT at its default (tests/conftest.py
+``spawn``), and the project's entry points decide themselves
+(workflow/scripts/run_workflow.py): a run that saw a signal, or after which a dry
+run still has work to do, is a failure whatever Snakemake returns.
 """
 
 from __future__ import annotations
