@@ -204,12 +204,14 @@ def run_child(
 ) -> subprocess.CompletedProcess[Any]:
     """:func:`subprocess.run` through :func:`spawn`: the whole group is ended when it returns.
 
-    On a timeout (or any exception) the group is ended first, then the exception is
+    ``input`` is written to its stdin (give ``stdin=subprocess.PIPE``). On a timeout (or
+    any exception) the group is ended first, then the exception is
     raised; after a normal exit, whatever the child left running in its group is ended.
     """
+    data = kwargs.pop("input", None)
     proc = spawn(argv, **kwargs)
     try:
-        out, err = proc.communicate(timeout=timeout)
+        out, err = proc.communicate(data, timeout=timeout)
     except BaseException:
         end_group(proc.pid)
         proc.wait()

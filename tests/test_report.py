@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from conftest import run_child
 from test_workflow import PY, REPO, SMALL, SMALL_OUT, TIMEOUT, _copy_repo, _env, _snakemake
 
 CAPTIONS = REPO / "workflow/report"
@@ -137,3 +138,74 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
     desc = html[html.find('<script id="workflow-desc">') :]
     assert "10.1109/ACC.2015.7171966" in desc
     assert re.search(r"steps</tt> = <tt[^>]*>12<", desc), desc[:3000]
+
+
+#: What the reference's page adds to ITEMS: the tutorial (built by the reference only).
+TUTORIAL_ITEMS = {
+    "results/notebooks/custom_network.html": ("Rendered notebooks", "notebook_custom_network.rst"),
+    "figures/custom_network_states.png": ("Tutorial", "custom_network_figures.rst"),
+    "figures/custom_network_coalitions.png": ("Tutorial", "custom_network_figures.rst"),
+}
+ROBUSTNESS_FIGURES = ["figures/robustness_space.png", "figures/robustness_claims.png"]
+
+
+def test_make_report_on_the_committed_results_is_quiet_and_complete(tmp_path: Path) -> None:
+    """`make report` as on a fresh clone: the tutorial is on the page, the robustness study
+    is not (not run here), and Snakemake's per-file metadata warnings are one line."""
+    page = tmp_path / "report.html"
+    proc = run_child(
+        ["make", "--no-print-directory", "report", f"REPORT={page}",
+         f"ROBUSTNESS_RECORD={tmp_path / 'no-record'}"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=TIMEOUT,
+    )  # fmt: skip
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-4000:]
+    assert "Missing metadata" not in out, out[-4000:]
+    html = page.read_text()
+    results = _script_json(html, "results", "results")
+    assert isinstance(results, dict)
+    for path, (_, caption_file) in {**ITEMS, **TUTORIAL_ITEMS}.items():
+        entry = results[path]
+        data = base64.b64decode(entry["data_uri"].split("base64,", 1)[1])
+        assert data == (REPO / path).read_bytes(), path
+        assert _lead(caption_file) in entry["caption"], path
+    assert not set(ROBUSTNESS_FIGURES) & set(results), "the robustness study was not run here"
+
+
+def test_make_report_adds_the_robustness_study_once_it_has_a_run_record() -> None:
+    def targets(record: str) -> str:
+        dry = run_child(
+            ["make", "--no-print-directory", "-n", "report", f"ROBUSTNESS_RECORD={record}"],
+            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=60,
+        )  # fmt: skip
+        return dry.stdout.split(" -- ", 1)[1]
+
+    assert targets("Makefile").split() == ["all", "robustness"]  # an existing record
+    assert targets("/nonexistent").split() == ["all"]
+    # the record Snakemake writes for the summary: .snakemake/metadata/<urlsafe b64 of the path>
+    printed = run_child(
+        ["make", "--no-print-directory", "-s", "-f", "Makefile", "-f", "-", "print-record"],
+        cwd=REPO, input="print-record:\n\t@echo $(ROBUSTNESS_RECORD)\n",
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, timeout=60,
+    )  # fmt: skip
+    key = base64.urlsafe_b64encode(b"results/robustness/laptop/summary.md").decode()
+    assert printed.stdout.strip() == f".snakemake/metadata/{key}"
+
+
+def test_report_wrapper_sums_up_the_metadata_warnings(tmp_path: Path) -> None:
+    fake = tmp_path / "fake.py"
+    lines = [f"Missing metadata for file {p}. Maybe metadata was deleted or it was created"
+             " using an older version of Snakemake. This is a non critical warning."
+             for p in ("README.md", "Makefile", "results/sim/nonexistent.json")]  # fmt: skip
+    fake.write_text(
+        "import sys\n"
+        + "".join(f"print({line!r}, file=sys.stderr)\n" for line in lines)
+        + "print('Report created.', file=sys.stderr)\nsys.exit(3)\n"
+    )
+    proc = run_child(
+        [PY, str(REPO / "workflow/scripts/report.py"), PY, str(fake)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 3  # Snakemake's status
+    assert "Missing metadata" not in proc.stderr and "Report created." in proc.stderr
+    assert "make report: 2 outputs were not built by a run" in proc.stderr
