@@ -378,3 +378,38 @@ def test_an_experiments_failed_check_says_it_exits_0(report_only: bool) -> None:
     assert "**FAIL" in md and (REPORT_ONLY_NOTE in md) == report_only
     assert "exits 0" in REPORT_ONLY_NOTE and "strict=true" in REPORT_ONLY_NOTE
     assert REPORT_ONLY_NOTE not in report_markdown(passed, "t.json", "r.yaml", report_only=True)
+
+
+def test_the_api_reference_documents_what_a_user_calls() -> None:
+    """The drawing API, the scheme and network-file constants, the built-in criteria and
+    the call signatures of a criterion and a pairing rule (the build itself, with -W, is
+    tests/test_architecture.py's)."""
+    api = (REPO / "docs/api.rst").read_text()
+    for name in (
+        "coal.scheme.SCHEMES", "coal.network.NETWORK_KEYS", "coal.bargaining.coo",
+        "coal.bargaining.cir", "coal.bargaining.Criterion", "coal.bargaining.PairingRule",
+        "coal.study.figures.plot_coalitions", "coal.study.figures.plot_states",
+        "coal.study.figures.save_figure",
+    ):  # fmt: skip
+        assert f":: {name}\n" in api, name
+    assert "criterion(step, p1, p2, link, sol1, sol2" in api
+    assert "rule(structure,\ncandidates, context)" in api
+    import coal.study.figures as figures
+
+    documented = set(re.findall(r"autofunction:: coal\.study\.figures\.(\w+)", api))
+    assert {"plot_states", "plot_coalitions", "save_figure"} <= documented <= set(figures.__all__)
+    conf = (REPO / "docs/conf.py").read_text()
+    assert re.search(r"^copyright = \S", conf, re.M), "the footer's copyright is empty"
+
+
+def test_config_documents_every_field_and_points_at_real_files() -> None:
+    import dataclasses
+
+    from coal.config import DEFAULTS_PATH, SCHEMA_PATH, Config
+
+    doc = Config.__doc__ or ""
+    attributes = doc.split("Attributes\n    ----------\n", 1)[1]
+    described = set(re.findall(r"^    (\w+)$", attributes, re.M))
+    assert described == {f.name for f in dataclasses.fields(Config)}
+    assert "coal/config/schema.yaml" in doc and SCHEMA_PATH.is_file() and DEFAULTS_PATH.is_file()
+    assert "``config/schema.yaml``" not in doc  # the old path, which does not exist
