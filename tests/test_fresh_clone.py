@@ -105,7 +105,7 @@ def _lab(clone: Path, tmp_path: Path) -> None:
     log = tmp_path / "lab.log"
     with log.open("w") as out:
         proc = spawn(
-            ["make", "--no-print-directory", "-o", ".venv-lab/.coal-ready",
+            ["make", "--no-print-directory", "-o", f"{LAB_VENV}/.coal-ready",
              f"LAB_VENV={LAB_VENV}", "lab", f"LAB_ARGS={args}"],
             cwd=clone, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
         )  # fmt: skip
@@ -168,8 +168,11 @@ def test_every_documented_command_leaves_a_fresh_clone_clean(tmp_path: Path) -> 
     _run(clone, _make(clone, "report"))
     assert (clone / "results/report.html").is_file()
     _clean(clone, "make report")
+    pth = sorted((LAB_VENV / "lib").glob("python3*/site-packages/*coal*.pth"))
+    before = [p.read_text() for p in pth]
     _lab(clone, tmp_path)
     _clean(clone, "make lab")
+    assert [p.read_text() for p in pth] == before, "make lab in the clone reinstalled .venv-lab"
     for argv, seconds in EXTRA_COMMANDS:
         _run(clone, argv, seconds)
         _clean(clone, shlex.join(argv))
