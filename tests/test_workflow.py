@@ -605,7 +605,7 @@ def test_run_workflow_reports_an_interrupted_or_unfinished_run_as_a_failure(
 
 def test_make_reproduce_goes_through_the_verdict() -> None:
     dry = subprocess.run(
-        ["make", "--no-print-directory", "-n", "reproduce", "READY=Makefile"],
+        ["make", "--no-print-directory", "-n", "-o", ".venv/.coal-ready", "reproduce"],
         cwd=REPO, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert "workflow/scripts/run_workflow.py" in dry.stdout and "snakemake -j" in dry.stdout
