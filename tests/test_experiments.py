@@ -413,3 +413,18 @@ def test_config_documents_every_field_and_points_at_real_files() -> None:
     assert described == {f.name for f in dataclasses.fields(Config)}
     assert "coal/config/schema.yaml" in doc and SCHEMA_PATH.is_file() and DEFAULTS_PATH.is_file()
     assert "``config/schema.yaml``" not in doc  # the old path, which does not exist
+
+
+@pytest.mark.parametrize("name", ["table1", "fig_states", "fig_coalitions", "custom_network"])
+def test_rendered_notebooks_show_results_first_and_load_nothing(name: str) -> None:
+    """The set-up cell (tag hide-input) and the parameter cells are out of the HTML, in the
+    executed .ipynb; the HTML names no CDN (tests/test_browser.py opens one offline)."""
+    html = (REPO / f"results/notebooks/{name}.html").read_text()
+    executed = json.loads((REPO / f"results/notebooks/{name}.ipynb").read_text())
+    setup = next(c for c in executed["cells"] if "hide-input" in c["metadata"].get("tags", []))
+    params = next(c for c in executed["cells"] if "parameters" in c["metadata"].get("tags", []))
+    assert "require_output(" in "".join(setup["source"]) and "require_output(" not in html
+    comment = "".join(params["source"]).splitlines()[0]  # "# Parameters: ..."
+    assert comment.startswith("# Parameters") and comment.split(":")[0] not in html
+    assert setup["outputs"] or name == "custom_network"  # the configuration table stays
+    assert "cdnjs" not in html and "<script src=" not in html
