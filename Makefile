@@ -37,8 +37,12 @@ LAB_ARGS ?=
 
 .PHONY: reproduce test bench lint lock setup lab lock-lab report test-slurm docs
 
+# Snakemake can exit 0 after Ctrl-C with its targets unbuilt (workflow/scripts/
+# sigint_repro.py); run_workflow.py reports an interrupted or unfinished run as a failure.
+# WORKFLOW_ARGS: targets and options, e.g. WORKFLOW_ARGS="robustness --config sweep=smoke".
+WORKFLOW_ARGS ?=
 reproduce: $(READY)
-	$(BIN)/snakemake -j$(JOBS)
+	$(BIN)/python workflow/scripts/run_workflow.py $(BIN)/snakemake -j$(JOBS) $(WORKFLOW_ARGS)
 
 test: $(READY)
 	$(BIN)/python -m pytest
@@ -64,16 +68,21 @@ bench: $(READY)
 # One page with every figure, table, check and rendered notebook of the last run,
 # each with its caption (workflow/report/); run the workflow first. It is built
 # even when the check fails: the check's report is a log and is kept. The
-# robustness study is on it once its committed preset has been run.
+# robustness study is on it once its committed preset has been run here, i.e. once
+# Snakemake holds a run record of its summary (.snakemake/metadata/, keyed by the
+# path's urlsafe base64). Snakemake's per-file "Missing metadata" warnings are summed
+# up in one line (workflow/scripts/report.py).
 # The page lists the configuration it is given: pass the run's, e.g.
 # REPORT_CONFIG="steps=30 experiment=short" REPORT=experiments/short/report.html, after
 # `snakemake --config steps=30 experiment=short` (an experiment's page stays in its tree).
-REPORT_TARGETS ?= all $(if $(wildcard results/robustness/laptop/summary.md),robustness)
+ROBUSTNESS_RECORD = .snakemake/metadata/$(shell printf %s results/robustness/laptop/summary.md \
+	| base64 -w0 | tr '+/' '-_')
+REPORT_TARGETS ?= all $(if $(wildcard $(ROBUSTNESS_RECORD)),robustness)
 REPORT_CONFIG ?=
 REPORT ?= results/report.html
 report: $(READY)
-	$(BIN)/snakemake --report $(REPORT) $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
-		-- $(REPORT_TARGETS)
+	$(BIN)/python workflow/scripts/report.py $(BIN)/snakemake --report $(REPORT) \
+		$(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) -- $(REPORT_TARGETS)
 
 # The user guide (MyST pages in docs/guide/, the tutorial from its committed outputs)
 # and the API reference from the numpydoc docstrings; any Sphinx warning fails the build.
@@ -114,10 +123,14 @@ lock: $(READY)
 
 # JupyterLab on notebooks/, from environment-lab.lock, with the kernel `coal`
 # registered inside .venv-lab (JUPYTER_PATH puts it first, so no per-user
-# Jupyter state can shadow it).
+# Jupyter state can shadow it). As root (containers, CI) jupyter refuses to start
+# without --allow-root, so it is passed, and said, when the effective uid is 0.
+LAB_UID ?= $(shell id -u)
+LAB_ROOT := $(if $(filter 0,$(LAB_UID)),--allow-root)
 lab: $(LAB_READY)
+	$(if $(LAB_ROOT),@echo "make lab: running as root (uid 0, e.g. a container): passing --allow-root to jupyter lab")
 	JUPYTER_PATH=$(abspath $(LAB_VENV))/share/jupyter JUPYTER_PLATFORM_DIRS=1 \
-		$(LAB_BIN)/jupyter lab --ServerApp.root_dir=notebooks $(LAB_ARGS)
+		$(LAB_BIN)/jupyter lab --ServerApp.root_dir=notebooks $(LAB_ROOT) $(LAB_ARGS)
 
 $(LAB_READY): environment-lab.lock pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else \

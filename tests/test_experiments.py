@@ -135,6 +135,8 @@ def test_a_config_error_is_one_line_naming_the_key(override: str, message: str) 
     lines = [line for line in out.splitlines() if "invalid configuration" in line]
     assert len(lines) == 1 and message in lines[0], out[-3000:]
     assert "additionalProperties" not in out and "properties:" not in out
+    # the one line is all: no WorkflowError header, no traceback lines
+    assert "WorkflowError" not in out and 'File "' not in out, out[-3000:]
 
 
 def test_an_experiment_dry_run_plans_only_its_own_directory() -> None:
@@ -323,3 +325,82 @@ def test_a_fresh_clone_reproduces_the_committed_bytes(tmp_path: Path, coretype: 
     assert (clone / "results/sim/cen.json").is_file()
     status = _git(clone, "status", "--porcelain")
     assert status == "", status + _git(clone, "diff", "--stat")
+
+
+# ---------------------------------------------------------------- the check's report
+
+
+def test_the_check_prints_the_digits_that_tell_two_values_apart() -> None:
+    from coal.study.check import Comparison, distinct
+
+    assert distinct(14012.0, 14000.0) == ("1.401e+04", "1.4e+04")
+    assert distinct(14012.0, 14000.0, digits=5) == ("14012", "14000")
+    assert distinct(14000.4, 14000.0, digits=5) == ("14000.4", "14000")
+    assert distinct(0.5, 0.5) == ("0.5", "0.5")
+    c = Comparison("COO(b)", 14000.0, "Table I, ACC 2015", 0.01, 14000.4, 0.4 / 14000, True)
+    assert "reproduced 14000.4 vs paper 14000" in c.message()
+    # at the tolerance's edge the percentage shows the decisive digits
+    edge = Comparison("CEN", 100.0, "Table I", 0.01, 101.00001, 1.00001e-2, False)
+    assert "+1.000010 %" in edge.message()
+
+
+@pytest.mark.parametrize("report_only", [True, False])
+def test_an_experiments_failed_check_says_it_exits_0(report_only: bool) -> None:
+    from coal.study.check import REPORT_ONLY_NOTE, Comparison, report_markdown
+
+    failed = [Comparison("CEN", 100.0, "Table I", 0.01, 120.0, 0.2, False)]
+    passed = [Comparison("CEN", 100.0, "Table I", 0.01, 100.5, 0.005, True)]
+    md = report_markdown(failed, "t.json", "r.yaml", report_only=report_only)
+    assert "**FAIL" in md and (REPORT_ONLY_NOTE in md) == report_only
+    assert "exits 0" in REPORT_ONLY_NOTE and "strict=true" in REPORT_ONLY_NOTE
+    assert REPORT_ONLY_NOTE not in report_markdown(passed, "t.json", "r.yaml", report_only=True)
+
+
+def test_the_api_reference_documents_what_a_user_calls() -> None:
+    """The drawing API, the scheme and network-file constants, the built-in criteria and
+    the call signatures of a criterion and a pairing rule (the build itself, with -W, is
+    tests/test_architecture.py's)."""
+    api = (REPO / "docs/api.rst").read_text()
+    for name in (
+        "coal.scheme.SCHEMES", "coal.network.NETWORK_KEYS", "coal.bargaining.coo",
+        "coal.bargaining.cir", "coal.bargaining.Criterion", "coal.bargaining.PairingRule",
+        "coal.study.figures.plot_coalitions", "coal.study.figures.plot_states",
+        "coal.study.figures.save_figure",
+    ):  # fmt: skip
+        assert f":: {name}\n" in api, name
+    assert "criterion(step, p1, p2, link, sol1, sol2" in api
+    assert "rule(structure,\ncandidates, context)" in api
+    import coal.study.figures as figures
+
+    documented = set(re.findall(r"autofunction:: coal\.study\.figures\.(\w+)", api))
+    assert {"plot_states", "plot_coalitions", "save_figure"} <= documented <= set(figures.__all__)
+    conf = (REPO / "docs/conf.py").read_text()
+    assert re.search(r"^copyright = \S", conf, re.M), "the footer's copyright is empty"
+
+
+def test_config_documents_every_field_and_points_at_real_files() -> None:
+    import dataclasses
+
+    from coal.config import DEFAULTS_PATH, SCHEMA_PATH, Config
+
+    doc = Config.__doc__ or ""
+    attributes = doc.split("Attributes\n    ----------\n", 1)[1]
+    described = set(re.findall(r"^    (\w+)$", attributes, re.M))
+    assert described == {f.name for f in dataclasses.fields(Config)}
+    assert "coal/config/schema.yaml" in doc and SCHEMA_PATH.is_file() and DEFAULTS_PATH.is_file()
+    assert "``config/schema.yaml``" not in doc  # the old path, which does not exist
+
+
+@pytest.mark.parametrize("name", ["table1", "fig_states", "fig_coalitions", "custom_network"])
+def test_rendered_notebooks_show_results_first_and_load_nothing(name: str) -> None:
+    """The set-up cell (tag hide-input) and the parameter cells are out of the HTML, in the
+    executed .ipynb; the HTML names no CDN (tests/test_browser.py opens one offline)."""
+    html = (REPO / f"results/notebooks/{name}.html").read_text()
+    executed = json.loads((REPO / f"results/notebooks/{name}.ipynb").read_text())
+    setup = next(c for c in executed["cells"] if "hide-input" in c["metadata"].get("tags", []))
+    params = next(c for c in executed["cells"] if "parameters" in c["metadata"].get("tags", []))
+    assert "require_output(" in "".join(setup["source"]) and "require_output(" not in html
+    comment = "".join(params["source"]).splitlines()[0]  # "# Parameters: ..."
+    assert comment.startswith("# Parameters") and comment.split(":")[0] not in html
+    assert setup["outputs"] or name == "custom_network"  # the configuration table stays
+    assert "cdnjs" not in html and "<script src=" not in html
