@@ -79,7 +79,7 @@ if IS_REFERENCE:
         """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
         input:
             table="results/table1.md",
-            sources=sources("coal.study.cli", "coal.study.tables"),
+            sources=sources("coal.cli", "coal.study.cli", "coal.study.tables"),
         output:
             stamp="results/readme_table1.md",
         log:
@@ -90,5 +90,5 @@ if IS_REFERENCE:
             python=PY,
             readme="README.md",
         shell:
-            "{params.python} -m coal.study.cli readme --table {input.table:q} --readme {params.readme:q} "
+            "{params.python} -m coal.cli readme --table {input.table:q} --readme {params.readme:q} "
             "--stamp {output.stamp:q} > {log:q} 2>&1"
