@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from coal.config import load_config
-from coal.study.space import load_space
+from coal.study.robustness.space import load_space
 
 #: Issue 10: per-point cost in a batch <= 0.5x separate processes.
 RATIO_TARGET = 0.5

@@ -14,9 +14,13 @@ import coal
 
 SRC = Path(coal.__file__).resolve().parent
 CORE = sorted(p for p in SRC.glob("*.py") if p.name not in ("cli.py", "__init__.py"))
-STUDY = sorted((SRC / "study").glob("*.py"))
+STUDY = sorted((SRC / "study").rglob("*.py"))
 #: Modules that are command lines, not libraries.
-ENTRY_POINTS = {SRC / "cli.py", SRC / "study" / "cli.py", SRC / "study" / "sweep_cli.py"}
+ENTRY_POINTS = {
+    SRC / "cli.py",
+    SRC / "study" / "cli.py",
+    SRC / "study" / "robustness" / "commands.py",
+}
 
 
 def _imports(path: Path) -> set[str]:

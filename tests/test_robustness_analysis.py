@@ -26,12 +26,19 @@ from SALib.sample import morris as morris_sample
 from SALib.sample import sobol as sobol_sample
 from scipy.stats import binomtest
 
-from coal.study import robustness as rb
+from coal.study import stats
 from coal.study.cli import main as study_cli
 from coal.study.precision import DIGITS
+from coal.study.robustness import points as P
+from coal.study.robustness import sensitivity as SA
+from coal.study.robustness import sets
+from coal.study.robustness import summary as S
+from coal.study.robustness import verdicts as V
 from coal.study.tables import Reference
 
 REPO = Path(__file__).resolve().parents[1]
+#: SALib's bootstrap as the study runs it.
+SALIB: dict[str, Any] = {"confidence": V.CONFIDENCE, "seed": sets.SEED}
 
 #: Crafted references (not the file's): round numbers make the boundaries exact.
 REFS = {
@@ -45,14 +52,14 @@ REFS = {
 def _row(i: int, *, status: str = "ok", margin: float = 1.0, **costs: float) -> dict[str, Any]:
     """A points.csv row at the published values unless ``costs`` says otherwise."""
     row: dict[str, Any] = {"point": i, "horizon": 10 + i % 2, "pairing": "sequential"}
-    for label, col in rb.TABLE1_COLUMNS.items():
+    for label, col in P.TABLE1_COLUMNS.items():
         row[col] = costs.get(col, REFS[label].value)
         row[f"err_{col}"] = (row[col] - REFS[label].value) / REFS[label].value
-    row["max_abs_err"] = max(abs(row[f"err_{c}"]) for c in rb.TABLE1_COLUMNS.values())
-    for c in rb.CLAIMS:
+    row["max_abs_err"] = max(abs(row[f"err_{c}"]) for c in P.TABLE1_COLUMNS.values())
+    for c in P.CLAIMS:
         row[c] = margin
     if status != "ok":
-        for c in (*rb.TABLE1_COLUMNS.values(), *rb.OUTPUTS):
+        for c in (*P.TABLE1_COLUMNS.values(), *P.OUTPUTS):
             row[c] = None
     row["status"] = status
     return row
@@ -72,7 +79,7 @@ def _row(i: int, *, status: str = "ok", margin: float = 1.0, **costs: float) -> 
     ],
 )
 def test_wilson_matches_newcombe(k: int, n: int, low: float, high: float) -> None:
-    lo, hi = rb.wilson_interval(k, n)
+    lo, hi = stats.wilson_interval(k, n, V.CONFIDENCE)
     assert lo == pytest.approx(low, abs=5e-5)
     assert hi == pytest.approx(high, abs=5e-5)
 
@@ -80,29 +87,31 @@ def test_wilson_matches_newcombe(k: int, n: int, low: float, high: float) -> Non
 @pytest.mark.parametrize(("k", "n"), [(0, 1), (3, 7), (50, 100), (119, 120), (45, 45)])
 def test_wilson_matches_scipy(k: int, n: int) -> None:
     ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    assert rb.wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+    assert stats.wilson_interval(k, n, V.CONFIDENCE) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
 def test_wilson_edges() -> None:
-    assert rb.wilson_interval(0, 10)[0] == 0.0
-    assert rb.wilson_interval(10, 10)[1] == 1.0
-    assert all(math.isnan(v) for v in rb.wilson_interval(0, 0))
+    assert stats.wilson_interval(0, 10, V.CONFIDENCE)[0] == 0.0
+    assert stats.wilson_interval(10, 10, V.CONFIDENCE)[1] == 1.0
+    assert all(math.isnan(v) for v in stats.wilson_interval(0, 0, V.CONFIDENCE))
     with pytest.raises(ValueError, match="successes = 3, n = 2"):
-        rb.wilson_interval(3, 2)
+        stats.wilson_interval(3, 2, V.CONFIDENCE)
 
 
 # ---------------------------------------------------------------- consistent set
 
 
 def test_printed_interval_is_half_a_last_digit() -> None:
-    assert rb.printed_interval(1.40e4) == (13950.0, 14050.0)
-    assert rb.printed_interval(4.68e4) == (46750.0, 46850.0)
-    assert rb.printed_interval(0.0123) == pytest.approx((0.01225, 0.01235), rel=1e-15)
+    assert stats.printed_interval(1.40e4, sets.PRINTED_DIGITS) == (13950.0, 14050.0)
+    assert stats.printed_interval(4.68e4, sets.PRINTED_DIGITS) == (46750.0, 46850.0)
+    assert stats.printed_interval(0.0123, sets.PRINTED_DIGITS) == pytest.approx(
+        (0.01225, 0.01235), rel=1e-15
+    )
 
 
 def test_consistent_set_membership_and_boundaries() -> None:
-    cen_lo, cen_hi = rb.printed_interval(REFS["CEN"].value)
-    one_hi = REFS["COO(a)"].value * (1 + rb.RELATIVE_TOL)
+    cen_lo, cen_hi = stats.printed_interval(REFS["CEN"].value, sets.PRINTED_DIGITS)
+    one_hi = REFS["COO(a)"].value * (1 + sets.RELATIVE_TOL)
     eps = 1e-6
     rows = [
         _row(0),  # the paper exactly: in both
@@ -114,14 +123,14 @@ def test_consistent_set_membership_and_boundaries() -> None:
         _row(6, status="qp failed"),  # no costs: neither
         _row(7, dec=REFS["DEC"].value * 0.995),  # 0.5 % low: prints 4.66 -> 1 % only
     ]
-    masks = rb.consistent_masks(rb.Points.from_rows(rows), REFS)
+    masks = sets.consistent_masks(P.Points.from_rows(rows), REFS)
     assert np.flatnonzero(masks["printed"]).tolist() == [0, 1, 2]
     assert np.flatnonzero(masks["within_1pct"]).tolist() == [0, 1, 2, 3, 4, 7]
 
 
 def test_intervals_come_from_the_references() -> None:
     shifted = {**REFS, "CEN": Reference("CEN", 2.00e4, "test", 0.005)}
-    iv = rb.tolerance_intervals(shifted)
+    iv = sets.tolerance_intervals(shifted)
     assert iv["printed"]["CEN"] == (19950.0, 20050.0)
     assert iv["within_1pct"]["CEN"] == pytest.approx((19800.0, 20200.0))
 
@@ -132,17 +141,17 @@ def test_intervals_come_from_the_references() -> None:
 def test_failed_rows_are_counted_not_dropped() -> None:
     rows = [_row(i, margin=1.0 if i < 6 else -1.0) for i in range(8)]
     rows += [_row(8 + i, status="solver: infeasible") for i in range(3)]
-    pts = rb.Points.from_rows(rows)
-    f = rb.claim_fraction(pts, "claim_1")
+    pts = P.Points.from_rows(rows)
+    f = V.claim_fraction(pts, "claim_1")
     assert (f.n_points, f.n_failed, f.n_missing, f.n_evaluated, f.n_holds) == (11, 3, 0, 8, 6)
     assert f.fraction == pytest.approx(6 / 8)
     assert (f.bound_low, f.bound_high) == pytest.approx((6 / 11, 9 / 11))
-    summary = rb.build_summary(
+    summary = S.build_summary(
         pts, REFS, preset="test", method="grid", parameters=["horizon"], sens=None
     )
     assert summary["n_points"] == 11 and summary["n_ok"] == 8
     assert summary["failures"] == {"solver: infeasible": 3}
-    md = rb.summary_markdown(summary)
+    md = S.summary_markdown(summary)
     assert "failed: 3 × solver: infeasible" in md
     assert "6/8 = 75 % [41 %, 93 %] (+3 failed)" in md
 
@@ -150,11 +159,11 @@ def test_failed_rows_are_counted_not_dropped() -> None:
 def test_ok_row_without_margin_is_counted_as_missing() -> None:
     rows = [_row(0), _row(1)]
     rows[1]["claim_2"] = None
-    f = rb.claim_fraction(rb.Points.from_rows(rows), "claim_2")
+    f = V.claim_fraction(P.Points.from_rows(rows), "claim_2")
     assert (f.n_failed, f.n_missing, f.n_evaluated) == (0, 1, 1)
 
 
-def _flip_points(fails_above: int | None) -> rb.Points:
+def _flip_points(fails_above: int | None) -> P.Points:
     """24 consistent points; claim 5 fails where horizon > ``fails_above`` (None: never)."""
     rows = []
     for i in range(24):
@@ -163,13 +172,13 @@ def _flip_points(fails_above: int | None) -> rb.Points:
         if fails_above is not None and r["horizon"] > fails_above:
             r["claim_5"] = -0.3
         rows.append(r)
-    return rb.Points.from_rows(rows)
+    return P.Points.from_rows(rows)
 
 
-def _verdict(pts: rb.Points, claim: str = "claim_5") -> rb.ClaimVerdict:
-    mask = rb.consistent_masks(pts, REFS)["within_1pct"]
+def _verdict(pts: P.Points, claim: str = "claim_5") -> V.ClaimVerdict:
+    mask = sets.consistent_masks(pts, REFS)["within_1pct"]
     stmts = {"claim_5": "Cooperation falls as the error falls."}
-    return {v.claim: v for v in rb.verdicts(pts, mask, ["horizon"], None, stmts)}[claim]
+    return {v.claim: v for v in V.verdicts(pts, mask, ["horizon"], None, stmts)}[claim]
 
 
 def test_verdict_follows_the_margins() -> None:
@@ -195,22 +204,22 @@ def test_verdict_follows_the_margins() -> None:
 
 def test_too_few_points_are_inconclusive() -> None:
     rows = [_row(i, margin=1.0 if i else -1.0) for i in range(8)]  # 7/8: [53 %, 98 %]
-    v = _verdict(rb.Points.from_rows(rows), "claim_1")
+    v = _verdict(P.Points.from_rows(rows), "claim_1")
     assert v.category == "inconclusive" and "Too few points" in v.sentence
 
 
 def test_small_consistent_set_falls_back_to_the_whole_space() -> None:
     rows = [_row(i, coo_b=2e4 if i > 2 else REFS["COO(b)"].value) for i in range(20)]
-    v = _verdict(rb.Points.from_rows(rows), "claim_1")
+    v = _verdict(P.Points.from_rows(rows), "claim_1")
     assert v.basis == "whole space" and v.fraction.n_evaluated == 20
 
 
 def test_closest_point_ignores_failed_runs() -> None:
     rows = [_row(0, cen=1.5e4), _row(1, cen=1.42e4), _row(2, status="qp failed")]
-    pts = rb.Points.from_rows(rows)
-    point, err = rb.closest_point(pts)  # type: ignore[misc]
+    pts = P.Points.from_rows(rows)
+    point, err = sets.closest_point(pts)  # type: ignore[misc]
     assert point == 1 and err == pytest.approx(0.02 / 1.4)
-    assert "The closest point (point 1) misses by 1.4 %." in rb.pinning_text([], 0, (point, err))
+    assert "The closest point (point 1) misses by 1.4 %." in sets.pinning_text([], 0, (point, err))
 
 
 # ---------------------------------------------------------------- pinning
@@ -226,19 +235,19 @@ def test_pinning_sees_a_pinned_and_a_free_parameter() -> None:
         r["horizon"], r["input_weight"] = h, w
         r["pairing"] = ["sequential", "random"][i % 2]
         rows.append(r)
-    pts = rb.Points.from_rows(rows)
-    mask = rb.consistent_masks(pts, REFS)["within_1pct"]
-    h = rb.pinning(pts, "horizon", mask)
+    pts = P.Points.from_rows(rows)
+    mask = sets.consistent_masks(pts, REFS)["within_1pct"]
+    h = sets.pinning(pts, "horizon", mask)
     assert h.verdict == "pinned" and h.inside == [13.0, 15.0] and h.statistic > 0.5
-    assert h.p_value == pytest.approx(1 / (rb.N_PERMUTATIONS + 1))
-    assert rb.pinning(pts, "input_weight", mask).verdict == "free"
-    pairing = rb.pinning(pts, "pairing", mask)
+    assert h.p_value == pytest.approx(1 / (sets.N_PERMUTATIONS + 1))
+    assert sets.pinning(pts, "input_weight", mask).verdict == "free"
+    pairing = sets.pinning(pts, "pairing", mask)
     assert not pairing.ordered and pairing.verdict == "free"
     assert sum(pairing.whole.values()) == 200
-    pins = [h, rb.pinning(pts, "input_weight", mask)]
-    text = rb.pinning_text(pins, int(mask.sum()))
+    pins = [h, sets.pinning(pts, "input_weight", mask)]
+    text = sets.pinning_text(pins, int(mask.sum()))
     assert "pins down horizon; leaves free input_weight." in text
-    assert "too few" in rb.pinning_text(pins, rb.MIN_SET_SIZE - 1)
+    assert "too few" in sets.pinning_text(pins, sets.MIN_SET_SIZE - 1)
 
 
 # ---------------------------------------------------------------- sensitivity
@@ -250,19 +259,19 @@ def _linear(x: np.ndarray) -> np.ndarray:
     return 10 * x[:, 0] + x[:, 1]  # x2 inert
 
 
-def _points_for(y: np.ndarray, failed: tuple[int, ...] = ()) -> rb.Points:
+def _points_for(y: np.ndarray, failed: tuple[int, ...] = ()) -> P.Points:
     rows = [
         {"point": i, "status": "qp failed" if i in failed else "ok", "claim_1": v}
         for i, v in enumerate(y.tolist())
     ]
     for i in failed:
         rows[i]["claim_1"] = None
-    return rb.Points.from_rows(rows)
+    return P.Points.from_rows(rows)
 
 
 def test_morris_ranks_a_known_function() -> None:
     x = morris_sample.sample(PROBLEM, 12, num_levels=4, seed=3)
-    out = rb.sensitivity("morris", PROBLEM, x, _points_for(_linear(x)), ("claim_1",))
+    out = SA.indices("morris", PROBLEM, x, _points_for(_linear(x)), ("claim_1",), **SALIB)
     assert out is not None
     s = out["claim_1"]
     assert [p for p, _ in s.ranking()] == ["x0", "x1", "x2"]
@@ -270,11 +279,11 @@ def test_morris_ranks_a_known_function() -> None:
     assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
     assert s.indices["sigma"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
     assert (s.n_groups, s.n_dropped) == (12, 0)
-    ranked = rb.influence(out)
+    ranked = SA.influence(out)
     assert [p for p, _ in ranked] == ["x0", "x1", "x2"]
     assert [v for _, v in ranked] == pytest.approx([1.0, 0.1, 0.0], abs=1e-12)
-    assert "most influential parameters are x0 (1.00), x1 (0.10)" in rb.influence_text(
-        rb.influence(out), "morris"
+    assert "most influential parameters are x0 (1.00), x1 (0.10)" in SA.influence_text(
+        SA.influence(out), "morris"
     )
 
 
@@ -283,14 +292,14 @@ def test_morris_drops_incomplete_trajectories_and_counts_them() -> None:
     y = _linear(x)
     y[5] = np.nan  # trajectory 1 (rows 4-7): an ok point without a value
     pts = _points_for(y, failed=(0, 13))  # trajectories 0 and 3: failed runs
-    s = rb.sensitivity("morris", PROBLEM, x, pts, ("claim_1",))["claim_1"]  # type: ignore[index]
+    s = SA.indices("morris", PROBLEM, x, pts, ("claim_1",), **SALIB)["claim_1"]  # type: ignore[index]
     assert (s.n_groups, s.n_dropped) == (12, 3)
     assert s.indices["mu_star"] == pytest.approx([10.0, 1.0, 0.0], abs=1e-9)
 
 
 def test_sobol_ranks_a_known_function() -> None:
     x = sobol_sample.sample(PROBLEM, 512, calc_second_order=False, seed=3)
-    out = rb.sensitivity("saltelli", PROBLEM, x, _points_for(_linear(x)), ("claim_1",))
+    out = SA.indices("saltelli", PROBLEM, x, _points_for(_linear(x)), ("claim_1",), **SALIB)
     assert out is not None
     s = out["claim_1"]
     assert [p for p, _ in s.ranking()] == ["x0", "x1", "x2"]
@@ -302,14 +311,14 @@ def test_sobol_ranks_a_known_function() -> None:
 
 def test_designs_without_sensitivity_give_none() -> None:
     x = np.random.default_rng(0).random((8, 3))
-    assert rb.sensitivity("lhs", PROBLEM, x, _points_for(_linear(x))) is None
+    assert SA.indices("lhs", PROBLEM, x, _points_for(_linear(x)), **SALIB) is None
     with pytest.raises(ValueError, match="does not match"):
-        rb.sensitivity("morris", PROBLEM, x[:, :2], _points_for(_linear(x)))
+        SA.indices("morris", PROBLEM, x[:, :2], _points_for(_linear(x)), **SALIB)
 
 
 def _laptop_rows() -> tuple[Any, list[dict[str, Any]]]:
     """The laptop preset's design, with outputs made up from its unit coordinates."""
-    from coal.study.space import load_space
+    from coal.study.robustness.space import load_space
 
     space = load_space(REPO / "config" / "sweep" / "laptop.yaml")
     u = space.unit_design()
@@ -326,7 +335,7 @@ def _laptop_rows() -> tuple[Any, list[dict[str, Any]]]:
 
 def test_analyse_the_laptop_design() -> None:
     space, rows = _laptop_rows()
-    summary = rb.analyse(space, rb.Points.from_rows(rows), REFS)
+    summary = S.analyse(space, P.Points.from_rows(rows), REFS)
     assert summary["method"] == "morris" and summary["n_points"] == len(rows)
     assert summary["sensitivity"]["err_coo_a"]["ranking"][0][0] == "coalition_lifetime"
     assert summary["sensitivity"]["claim_5"]["ranking"][0][0] == "steps"
@@ -338,9 +347,9 @@ def test_analyse_refuses_rows_out_of_design_order() -> None:
     space, rows = _laptop_rows()
     rows[0], rows[1] = {**rows[1], "point": 0}, {**rows[0], "point": 1}
     with pytest.raises(ValueError, match=r"points\.csv row 0: "):
-        rb.analyse(space, rb.Points.from_rows(rows), REFS)
+        S.analyse(space, P.Points.from_rows(rows), REFS)
     with pytest.raises(ValueError, match=r"points\.csv has 3 rows"):
-        rb.analyse(space, rb.Points.from_rows(rows[:3]), REFS)
+        S.analyse(space, P.Points.from_rows(rows[:3]), REFS)
 
 
 # ---------------------------------------------------------------- the summary files
@@ -348,11 +357,11 @@ def test_analyse_refuses_rows_out_of_design_order() -> None:
 
 def test_summary_is_byte_stable_at_the_committed_precision(tmp_path: Path) -> None:
     rows = [_row(i, margin=(-1) ** i / 3) for i in range(10)]
-    pts = rb.Points.from_rows(rows)
-    summary = rb.build_summary(pts, REFS, preset="t", method="grid", parameters=[], sens=None)
+    pts = P.Points.from_rows(rows)
+    summary = S.build_summary(pts, REFS, preset="t", method="grid", parameters=[], sens=None)
     a, b = tmp_path / "a", tmp_path / "b"
-    rb.write_summary(summary, a / "s.json", a / "s.md")
-    rb.write_summary(summary, b / "s.json", b / "s.md")
+    S.write_summary(summary, a / "s.json", a / "s.md")
+    S.write_summary(summary, b / "s.json", b / "s.md")
     assert (a / "s.json").read_bytes() == (b / "s.json").read_bytes()
     assert (a / "s.md").read_bytes() == (b / "s.md").read_bytes()
     text = (a / "s.json").read_text()
@@ -377,19 +386,19 @@ def test_read_points_refuses_a_shuffled_file(tmp_path: Path) -> None:
         + "\n"
     )
     with pytest.raises(ValueError, match="'point' must be 0, 1"):
-        rb.read_points(path)
+        P.read_points(path)
 
 
 def test_readme_injection(tmp_path: Path) -> None:
     readme = tmp_path / "README.md"
-    readme.write_text(f"# x\n\n{rb.README_START}\nold\n{rb.README_END}\n\nrest\n")
+    readme.write_text(f"# x\n\n{S.README_START}\nold\n{S.README_END}\n\nrest\n")
     summary = tmp_path / "summary.md"
     summary.write_text("new block\n")
     stamp = tmp_path / "stamp.md"
     args = ["readme", "--section", "robustness", "--table", str(summary), "--readme", str(readme),
             "--stamp", str(stamp)]  # fmt: skip
     assert study_cli(args) == 0
-    assert readme.read_text() == f"# x\n\n{rb.README_START}\nnew block\n{rb.README_END}\n\nrest\n"
+    assert readme.read_text() == f"# x\n\n{S.README_START}\nnew block\n{S.README_END}\n\nrest\n"
     assert stamp.read_text() == "new block\n"
 
 

@@ -1,4 +1,4 @@
-"""The robustness study's parameter spaces (coal.study.space, config/sweep/*.yaml).
+"""The robustness study's parameter spaces (coal.study.robustness.space, config/sweep/*.yaml).
 
 A space file is validated once, at the boundary: every bad file of issue 10 is
 refused with a message naming the key and what is allowed, by ``load_space``
@@ -20,13 +20,13 @@ import yaml
 from coal.cli import main as coal_main
 from coal.config import load_config, load_schema
 from coal.study.calibration import physical_start
-from coal.study.space import DERIVED, Levels, Range, SpaceError, load_space
+from coal.study.robustness.space import DERIVED, SCHEMA_FILE, Levels, Range, SpaceError, load_space
 from coal.study.tables import load_references
 
 REPO = Path(__file__).resolve().parents[1]
 SWEEP = REPO / "config" / "sweep"
 PRESETS = ("smoke", "laptop", "laptop_free", "full")
-SCHEMA = yaml.safe_load((REPO / "config" / "sweep.schema.yaml").read_text())
+SCHEMA = yaml.safe_load(SCHEMA_FILE.read_text())
 REFS = str(REPO / "references.yaml")
 
 

@@ -1,4 +1,4 @@
-"""The robustness sweep's batch runner (coal.study.sweep, `coal sweep`, the sweep rules).
+"""The robustness sweep's sampler (coal.study.robustness.sweep, `coal sweep`, the sweep rules).
 
 The default point's row must equal the main pipeline's Table I and claims; a
 point whose QP fails is kept as a row; runs are shared inside a batch without
@@ -20,22 +20,20 @@ from pathlib import Path
 import pytest
 import yaml
 
-import coal.study.sweep as sweep
+import coal.study.robustness.sweep as sweep
 from coal.cli import main as coal_main
 from coal.config import load_config
 from coal.mpc import SolverError
-from coal.study.space import SpaceError, load_space
-from coal.study.sweep import (
+from coal.study.robustness.points import (
     COLUMNS,
-    Batch,
+    ENTRIES,
     format_value,
     merge_chunks,
-    parse_selection,
     read_rows,
-    run_points,
-    run_sweep,
     write_rows,
 )
+from coal.study.robustness.space import SpaceError, load_space
+from coal.study.robustness.sweep import Batch, parse_selection, run_points, run_sweep
 from coal.study.tables import load_references
 
 REPO = Path(__file__).resolve().parents[1]
@@ -123,7 +121,7 @@ def test_the_default_points_row_is_the_pipelines_table1_and_claims(tmp_path: Pat
         assert row[f"err_{col}"] == format_value(by_run[col]["rel_diff"]), col
     for col in ("coo_a", "coo_b"):
         assert row[f"{col}_std"] == format_value(by_run[col]["std"])
-    assert float(row["max_abs_err"]) == max(abs(float(row[f"err_{c}"])) for c in sweep.ENTRIES)
+    assert float(row["max_abs_err"]) == max(abs(float(row[f"err_{c}"])) for c in ENTRIES)
     if "margins" in claims:  # the claims' own margins (coal.study.claims.claim_margins)
         for i, m in claims["margins"].items():
             assert row[f"claim_{i}"] == format_value(float(m)), i
@@ -136,7 +134,7 @@ def test_errors_are_against_references_yaml(tmp_path: Path) -> None:
     (row,) = run_sweep(load_space(_space(tmp_path, SHORT)))
     for col, label in (("cen", "CEN"), ("dec", "DEC"), ("coo_a", "COO(a)"), ("coo_b", "COO(b)")):
         assert row[f"err_{col}"] == (row[col] - refs[label].value) / refs[label].value
-    assert row["max_abs_err"] == max(abs(row[f"err_{c}"]) for c in sweep.ENTRIES)
+    assert row["max_abs_err"] == max(abs(row[f"err_{c}"]) for c in ENTRIES)
 
 
 # ---------------------------------------------------------------- sharing inside a batch
@@ -242,12 +240,14 @@ def test_sweep_cli_and_module_accept_the_same_options() -> None:
     import argparse
 
     import coal.cli
-    from coal.study.sweep_cli import add_sweep_arguments
+    import coal.study.cli
+    from coal.study.robustness.commands import add_sweep_arguments
 
     mod = argparse.ArgumentParser()
     add_sweep_arguments(mod)
-    cli = coal.cli._parser()._subparsers._group_actions[0].choices["sweep"]  # type: ignore[union-attr]
-    assert {a.dest for a in mod._actions} == {a.dest for a in cli._actions}
+    for parser in (coal.cli._parser(), coal.study.cli._parser()):
+        cli = parser._subparsers._group_actions[0].choices["sweep"]  # type: ignore[union-attr]
+        assert {a.dest for a in mod._actions} == {a.dest for a in cli._actions}
 
 
 # ---------------------------------------------------------------- the workflow (slow)

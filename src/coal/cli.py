@@ -101,14 +101,14 @@ def _parser() -> argparse.ArgumentParser:
         help="list the parameters that --set accepts, with their meaning",
         description="List every experiment parameter, its default and its meaning.",
     )
-    # -- coal sweep: the robustness study's batch runner (coal.study.sweep_cli, lazily) --
+    # -- coal sweep: the robustness study's batch runner (coal.study.robustness.commands, lazily) --
     sweep = sub.add_parser(
         "sweep",
         help="evaluate Table I and the claims at every point of a parameter space (CSV)",
         description="Evaluate the points of a space file (config/sweep/*.yaml) and write one "
         "CSV row per point, in the design's order.",
     )
-    from coal.study.sweep_cli import add_sweep_arguments
+    from coal.study.robustness.commands import add_sweep_arguments
 
     add_sweep_arguments(sweep)
     return p
@@ -187,7 +187,7 @@ def _seeds(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     """``coal sweep``: lazily imports the study's batch runner (not needed by ``coal run``)."""
-    from coal.study.sweep_cli import sweep_run
+    from coal.study.robustness.commands import sweep_run
 
     return sweep_run(args)
 

@@ -336,7 +336,7 @@ def sweep_n_points(preset):
     if preset not in _SWEEP_SIZES:
         sys.path.insert(0, str(Path("src").resolve()))
         try:
-            from coal.study.space import SpaceError, load_space
+            from coal.study.robustness.space import SpaceError, load_space
 
             _SWEEP_SIZES[preset] = len(load_space(SWEEP_SPACE.format(preset=preset)).points())
         except SpaceError as exc:

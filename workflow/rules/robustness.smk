@@ -1,5 +1,5 @@
 # The robustness study's sweep (issue 10, items 1-2 and 6): every point of a parameter
-# space (config/sweep/<preset>.yaml) is evaluated by `coal.study.sweep` (Table I, the
+# space (config/sweep/<preset>.yaml) is evaluated by `coal.study.robustness.sweep` (Table I, the
 # errors against references.yaml, the claims' margins), in chunks, then merged.
 #
 #   snakemake -j2 results/robustness/laptop/points.csv
@@ -9,9 +9,10 @@
 # consecutive points, each one job writing chunks/<start>-<stop>.csv atomically; a chunk
 # is named by its point range, so changing the chunk size never reuses a chunk of another
 # size. A killed run resumes: the finished chunks stay, only the others run again. The
-# merged points.csv depends only on the rows (sorted by point; every float at 6
-# significant digits, coal.study.precision), so it is byte-identical whatever the chunk size, -j, or
-# interruptions. Wall times go to timings.csv, kept apart from the results.
+# merged points.csv (coal.study.robustness.points) depends only on the rows (sorted by point;
+# every float at 6 significant digits, coal.study.precision), so it is byte-identical whatever
+# the chunk size, -j, or interruptions. Wall times go to timings.csv, kept apart from the
+# results and never committed (they differ on every run).
 #
 # The chunk list is computed by an input function, so a space file is read (and fully
 # validated, naming the bad key) only when its points.csv is requested: the default target
@@ -20,13 +21,17 @@
 # SWEEP_DIR, SWEEP_SPACE and the chunk functions live in common.smk (Snakemake's lint
 # wants rules and functions in separate files).
 
+STUDY_CLI = "src/coal/study/cli.py"
+
 
 rule sweep_chunk:
     """Points start..stop-1 of a space: one row each (Table I, errors, claim margins)."""
     input:
         space=SWEEP_SPACE,
         references=REFERENCES,
-        sources=sources("coal.cli", "coal.study.sweep_cli", "coal.study.sweep"),
+        # the dispatcher itself, and the closure of the command it runs (not the other
+        # commands': a new figure or claim report must not rerun the sweep)
+        sources=[STUDY_CLI, *sources("coal.study.robustness.commands")],
     output:
         csv=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.csv",
         timings=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.timings.csv",
@@ -46,7 +51,7 @@ rule sweep_chunk:
         start=r"\d+",
         stop=r"\d+",
     shell:
-        "{params.python} -m coal.cli sweep --space {input.space:q} "
+        "{params.python} -m coal.study.cli sweep --space {input.space:q} "
         "--points {wildcards.start}:{wildcards.stop} --out {output.csv:q} "
         "--timings {output.timings:q} --no-progress > {log:q} 2>&1"
 
@@ -57,7 +62,7 @@ rule sweep_merge:
         space=SWEEP_SPACE,
         chunks=sweep_chunk_files("rows"),
         timings=sweep_chunk_files("timings"),
-        sources=sources("coal.study.sweep_cli", "coal.study.sweep"),
+        sources=[STUDY_CLI, *sources("coal.study.robustness.commands")],
     output:
         points=f"{SWEEP_DIR}/points.csv",
         timings=f"{SWEEP_DIR}/timings.csv",
@@ -68,6 +73,6 @@ rule sweep_merge:
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
     shell:
-        "{params.python} -m coal.study.sweep_cli merge --space {input.space:q} "
+        "{params.python} -m coal.study.cli merge --space {input.space:q} "
         "--out {output.points:q} --timings-out {output.timings:q} "
         "--timings {input.timings:q} --chunks {input.chunks:q} > {log:q} 2>&1"

@@ -82,7 +82,7 @@ if _RB_INJECTS:
         """Inject the laptop preset's summary.md between the README's robustness markers."""
         input:
             summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
-            sources=sources("coal.study.cli", "coal.study.robustness"),
+            sources=sources("coal.study.cli"),
         output:
             stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
         log:

@@ -3,7 +3,9 @@
 * ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
 * ``claims``: evaluate the seven claims of Sec. V (rule ``claims``);
 * ``readme``: inject a generated Markdown block between the README's markers;
-* ``record``: write a run's configuration record (rule ``run_config``).
+* ``record``: write a run's configuration record (rule ``run_config``);
+* ``sweep``: evaluate points of a robustness space (rule ``sweep_chunk``; also ``coal sweep``);
+* ``merge``: join a sweep's chunk CSVs into ``points.csv`` in point order (rule ``sweep_merge``).
 
 The library modules (:mod:`~coal.study.check`, :mod:`~coal.study.claims`,
 :mod:`~coal.study.tables`) hold the logic; this module only parses arguments,
@@ -54,7 +56,20 @@ def _parser() -> argparse.ArgumentParser:
     record = sub.add_parser("record", help="write a run's configuration record as JSON")
     record.add_argument("--record", required=True, help="the record, as JSON text")
     record.add_argument("--out", required=True, help="where to write it")
+    _add_robustness_commands(sub)
     return p
+
+
+def _add_robustness_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``sweep`` and ``merge``: the robustness study's sampler and its chunks' merge."""
+    from coal.study.robustness.commands import add_merge_arguments, add_sweep_arguments
+
+    sweep = sub.add_parser(
+        "sweep", help="evaluate Table I and the claims at points of a parameter space (CSV)"
+    )
+    add_sweep_arguments(sweep)
+    merge = sub.add_parser("merge", help="merge a sweep's chunk CSVs into one, in point order")
+    add_merge_arguments(merge)
 
 
 _REPORT_ONLY = "exit 0 even when the check fails (an experiment's check is a report)"
@@ -64,6 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = _parser().parse_args(argv)
     commands = {"check": _check, "claims": _claims, "readme": _readme, "record": _record}
+    commands.update({"sweep": _sweep, "merge": _merge})
     command = commands[args.command]
     return command(args)
 
@@ -136,10 +152,23 @@ def _failed(args: argparse.Namespace) -> int:
     return 1
 
 
-def _readme(args: argparse.Namespace) -> int:
-    from coal.study import robustness, tables
+def _sweep(args: argparse.Namespace) -> int:
+    from coal.study.robustness.commands import sweep_run
 
-    module = tables if args.section == "table1" else robustness
+    return sweep_run(args)
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from coal.study.robustness.commands import merge_run
+
+    return merge_run(args)
+
+
+def _readme(args: argparse.Namespace) -> int:
+    from coal.study import tables
+    from coal.study.robustness import summary
+
+    module = tables if args.section == "table1" else summary
     block = Path(args.table).read_text()
     readme = Path(args.readme)
     try:

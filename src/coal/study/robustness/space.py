@@ -45,11 +45,12 @@ import yaml
 from numpy.typing import NDArray
 
 from coal.config import Config, ConfigError, load_config, load_schema, validate_mapping
-from coal.study.precision import DIGITS as PRECISION_DIGITS
+from coal.study import precision
 
 __all__ = [
     "DERIVED",
     "METHODS",
+    "SCHEMA_FILE",
     "Levels",
     "Range",
     "Space",
@@ -57,6 +58,8 @@ __all__ = [
     "load_space",
 ]
 
+#: The format of a space file (JSON Schema, shipped with the package).
+SCHEMA_FILE = Path(__file__).with_name("sweep.schema.yaml")
 #: Sampling methods. ``sobol_indices`` is another name for ``saltelli``.
 METHODS: tuple[str, ...] = ("grid", "sobol", "lhs", "morris", "saltelli", "sobol_indices")
 #: Keys that ``mode: anchored`` derives from ``steps`` (never sampled there).
@@ -80,9 +83,6 @@ _TOP_KEYS = frozenset(
     }
 )
 _RANGE_KEYS = frozenset({"low", "high", "log", "integer"})
-#: Significant digits of every decoded float: the precision at which the sweep writes
-#: them (:data:`coal.study.precision.DIGITS`), so a written row is the point that ran.
-DIGITS = PRECISION_DIGITS
 
 
 class SpaceError(ValueError):
@@ -161,7 +161,8 @@ def _bin(u: float, n: int) -> int:
 
 
 def _round(v: float) -> float:
-    return float(f"{v:.{DIGITS}g}")
+    # the precision at which the sweep writes floats, so a written row is the point that ran
+    return float(f"{v:.{precision.DIGITS}g}")
 
 
 @dataclass(frozen=True)

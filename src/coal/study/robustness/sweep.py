@@ -1,34 +1,23 @@
-"""The batch runner of the robustness study: Table I and the claims at every point of a space.
+"""The sampler of the robustness study: Table I and the claims at every point of a space.
 
 ``coal sweep --space config/sweep/laptop.yaml --out points.csv [--points A:B | --chunk I/N]``
-(its command line is in :mod:`coal.study.cli`) evaluates the points of a
-:class:`~coal.study.space.Space` and writes one CSV row per point, in the
-design's order, with the columns :data:`COLUMNS`:
+(:mod:`coal.study.robustness.commands`) evaluates the points of a
+:class:`~coal.study.robustness.space.Space` and gives one row per point, in the
+design's order, with the columns of :mod:`coal.study.robustness.points` (which
+writes them):
 
-* ``point``: the row's index in the design;
-* every config key (the point's resolved configuration);
-* ``cen, dec, coo_a, coo_b``: Table I's accumulated costs (``table_cost``
-  decides whether chi is included); COO is the mean over the space's
-  ``pairing_seeds`` when ``pairing: random``, the single run otherwise, as in
-  the main pipeline's Table I;
-* ``coo_a_std, coo_b_std``: the seed spread (ddof = 1; 0 for one run);
-* ``err_*``: ``(value - paper) / paper`` against ``references.yaml``;
-  ``max_abs_err``: the largest ``|err_*|``;
-* ``claim_1 ... claim_7``: each claim's signed margin (positive: it holds),
-  from :mod:`coal.study.claims`; the trajectory claims read the runs at the
-  point's ``seed``, CIR is run at that seed only (its trajectories are the
-  claim-4 evidence, its costs are not in Table I's checked entries);
-* ``status``: ``ok``, or the reason the point failed (a ``SolverError``
-  keeps its row, with NaN where nothing could be computed);
-* ``runtime_s``: the point's wall time in the batch. With ``--timings FILE``
-  it goes to that file instead (with the point's CPU seconds, ``cpu_s``) and
-  the column is left empty, so that the results file is byte-identical from
-  run to run (the workflow does this).
-
-Floats are written at the committed artifacts' precision
-(:mod:`coal.study.precision`: 6 significant digits, magnitudes below 1e-12 as
-0), three decades above the differences measured between machines' BLAS
-kernels, so the CSV is byte-stable.
+* Table I's accumulated costs (``table_cost`` decides whether chi is
+  included); COO is the mean over the space's ``pairing_seeds`` when
+  ``pairing: random``, the single run otherwise, as in the main pipeline's
+  Table I, with the seeds' spread;
+* the relative errors against ``references.yaml``;
+* each claim's signed margin, from :mod:`coal.study.claims`; the trajectory
+  claims read the runs at the point's ``seed``, CIR is run at that seed only
+  (its trajectories are the claim-4 evidence, its costs are not in Table I's
+  checked entries);
+* ``status``: ``ok``, or the reason the point failed (a ``SolverError`` keeps
+  its row, with NaN where nothing could be computed);
+* the point's wall and CPU seconds in the batch.
 
 A batch shares, between its points, the import, one
 :class:`~coal.simulate.ControllerBank` per distinct MPC data
@@ -40,10 +29,8 @@ only random pairing depends on the seed.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import inspect
-import io
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -52,55 +39,22 @@ from typing import Any
 
 import numpy as np
 
-from coal.config import Config, load_schema
+from coal.config import Config
 from coal.mpc import SolverError
-from coal.results import SimulationResult, atomic_write_text
+from coal.results import SimulationResult
 from coal.simulate import ControllerBank, network_from_config, simulate
-from coal.study import precision
-from coal.study.space import Space, SpaceError
+from coal.study.robustness.points import CLAIM_IDS, CONFIG_KEYS, ENTRIES, ERRORS
+from coal.study.robustness.space import Space, SpaceError
 
 __all__ = [
-    "CLAIM_IDS",
-    "COLUMNS",
-    "CONFIG_KEYS",
-    "DIGITS",
-    "TIMING_COLUMNS",
     "Batch",
     "claim_margins",
-    "evaluate_point",
-    "format_value",
-    "merge_chunks",
+    "evaluate_row",
     "parse_selection",
-    "read_rows",
     "run_points",
     "run_sweep",
 ]
 
-#: Significant digits of every float written (:data:`coal.study.precision.DIGITS`).
-DIGITS = precision.DIGITS
-CLAIM_IDS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7)
-CONFIG_KEYS: tuple[str, ...] = tuple(load_schema()["properties"])
-#: Table I's entries: column name -> (label in references.yaml, scheme, cost index).
-ENTRIES: dict[str, tuple[str, str, str | None]] = {
-    "cen": ("CEN", "cen", None),
-    "dec": ("DEC", "dec", None),
-    "coo_a": ("COO(a)", "coo", "a"),
-    "coo_b": ("COO(b)", "coo", "b"),
-}
-COLUMNS: tuple[str, ...] = (
-    "point",
-    *CONFIG_KEYS,
-    *ENTRIES,
-    "coo_a_std",
-    "coo_b_std",
-    *(f"err_{e}" for e in ENTRIES),
-    "max_abs_err",
-    *(f"claim_{i}" for i in CLAIM_IDS),
-    "status",
-    "runtime_s",
-)
-#: Columns of a timings file (``--timings``): wall and CPU seconds of each point in its batch.
-TIMING_COLUMNS: tuple[str, ...] = ("point", "runtime_s", "cpu_s")
 #: Solutions a bank keeps across runs (same player, bit-identical state: no re-solve). CIR
 #: after COO, and runs that differ only in lifetime or pairing, revisit COO's states.
 SOLUTION_CACHE = 20_000
@@ -125,25 +79,6 @@ def claim_margins(
     from coal.study.claims import claim_margins as margins
 
     return {int(k): float(v) for k, v in margins(results, seed_summaries).items()}
-
-
-# ---------------------------------------------------------------- formatting
-
-
-def format_value(value: Any) -> str:
-    """Return a CSV cell: floats at :data:`DIGITS` significant digits, ``None`` empty."""
-    if value is None:
-        return ""
-    if isinstance(value, bool | np.bool_):
-        return "true" if value else "false"
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    if isinstance(value, float | np.floating):
-        v = precision.rounded(float(value), DIGITS)  # also: rounding-level values are 0
-        if math.isnan(v):
-            return "nan"
-        return f"{v:.{DIGITS}g}"
-    return str(value)
 
 
 # ---------------------------------------------------------------- one batch
@@ -252,19 +187,20 @@ def _table(config: Config, stage: float, with_chi: float) -> float:
     return with_chi if config.table_cost == "stage_plus_chi" else stage
 
 
-def evaluate_point(config: Config, batch: Batch) -> dict[str, Any]:
+def evaluate_row(config: Config, batch: Batch) -> dict[str, Any]:
     """Table I, the errors and the claim margins at one point (no ``point``/``runtime_s``).
 
     Returns
     -------
     dict
-        Column -> value for every column of :data:`COLUMNS` but ``point`` and
-        ``runtime_s``. A ``SolverError`` gives ``status = 'SolverError: ...'``
+        Column -> value for every column of
+        :data:`~coal.study.robustness.points.COLUMNS` but ``point`` and ``runtime_s``.
+        A ``SolverError`` gives ``status = 'SolverError: ...'``
         and NaN for what it prevented.
 
     """
     row: dict[str, Any] = {k: getattr(config, k) for k in CONFIG_KEYS}
-    for col in (*ENTRIES, "coo_a_std", "coo_b_std", *(f"err_{e}" for e in ENTRIES)):
+    for col in (*ENTRIES, "coo_a_std", "coo_b_std", *ERRORS):
         row[col] = math.nan
     row["max_abs_err"] = math.nan
     row.update({f"claim_{i}": math.nan for i in CLAIM_IDS})
@@ -346,7 +282,7 @@ def run_points(
     for indices in groups.values():
         for i in indices:
             t0, c0 = time.perf_counter(), time.process_time()
-            row = {"point": i, **evaluate_point(configs[i], batch)}
+            row = {"point": i, **evaluate_row(configs[i], batch)}
             row["runtime_s"] = time.perf_counter() - t0
             row["cpu_s"] = time.process_time() - c0  # timings file only: for core-hour estimates
             rows[i] = row
@@ -404,70 +340,3 @@ def run_sweep(
     base = space.base_config()
     configs = {i: base.replace(**points[i]) for i in chosen}
     return run_points(configs, Batch(space.references, space.pairing_seeds), progress)
-
-
-def _csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow([format_value(r.get(c)) for c in columns])
-    return buf.getvalue()
-
-
-def write_rows(
-    rows: Sequence[Mapping[str, Any]], out: str | Path, timings: str | Path | None = None
-) -> None:
-    """Write the rows as CSV, atomically; with ``timings``, ``runtime_s`` goes there instead."""
-    if timings is not None:
-        atomic_write_text(timings, _csv_text(rows, TIMING_COLUMNS))
-        rows = [{**r, "runtime_s": None} for r in rows]
-    atomic_write_text(out, _csv_text(rows, COLUMNS))
-
-
-def read_rows(path: str | Path) -> list[dict[str, str]]:
-    """Return the rows of a sweep CSV as text, with its header checked against :data:`COLUMNS`."""
-    with Path(path).open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        if tuple(reader.fieldnames or ()) != COLUMNS:
-            raise ValueError(f"{str(path)!r} is not a sweep CSV: its columns are not {COLUMNS}")
-        return list(reader)
-
-
-def merge_chunks(
-    chunks: Sequence[str | Path],
-    out: str | Path,
-    n_points: int,
-    timings: Sequence[str | Path] = (),
-    timings_out: str | Path | None = None,
-) -> None:
-    """Merge chunk CSVs into one, in point order; every point ``0..n_points-1`` exactly once.
-
-    The merged file's bytes depend only on the rows, not on how they were chunked.
-
-    Raises
-    ------
-    ValueError
-        If a point is missing or repeated.
-
-    """
-    rows = [r for c in chunks for r in read_rows(c)]
-    rows.sort(key=lambda r: int(r["point"]))
-    got = [int(r["point"]) for r in rows]
-    if got != list(range(n_points)):
-        missing = sorted(set(range(n_points)) - set(got))
-        raise ValueError(
-            f"chunks hold points {len(got)} rows, expected 0..{n_points - 1} once each"
-            + (f"; missing {missing[:5]}" if missing else "; some are repeated")
-        )
-    if timings_out is not None:
-        t_rows = []
-        for t in timings:
-            with Path(t).open(newline="") as fh:
-                t_rows += list(csv.DictReader(fh))
-        t_rows.sort(key=lambda r: int(r["point"]))
-        atomic_write_text(timings_out, _csv_text(t_rows, TIMING_COLUMNS))
-    atomic_write_text(out, _csv_text(rows, COLUMNS))
-
-
-# ---------------------------------------------------------------- command line

@@ -1,13 +1,9 @@
-"""The robustness sweep's command line: ``coal sweep`` and ``python -m coal.study.sweep_cli merge``.
+"""The sweep's commands: ``sweep`` (evaluate points) and ``merge`` (join chunks).
 
-* ``coal sweep --space FILE --out FILE.csv [--points A:B | --chunk I/N]`` (rule
-  ``sweep_chunk``) evaluates points of a space (:func:`sweep_run`);
-* ``merge`` joins a sweep's chunk CSVs into ``points.csv`` in point order (rule
-  ``sweep_merge``).
-
-Kept apart from :mod:`coal.study.cli` so that ``coal run`` (whose lazy imports the
-workflow tracks as a rule's inputs) depends on the sweep's modules, not on the checks.
-The logic is in :mod:`coal.study.sweep`; exit status 0, or 2 on bad input.
+Registered as subcommands of :mod:`coal.study.cli` (``python -m coal.study.cli
+sweep|merge``) and as ``coal sweep``; the rules ``sweep_chunk`` and
+``sweep_merge`` run them. The logic is in :mod:`.sweep` and :mod:`.points`;
+exit status 0, or 2 on bad input.
 """
 
 from __future__ import annotations
@@ -15,14 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["add_sweep_arguments", "main", "sweep_run"]
+__all__ = ["add_merge_arguments", "add_sweep_arguments", "merge_run", "sweep_run"]
 
 
 def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
-    """Add the options of ``coal sweep`` to ``p``."""
+    """Add the options of ``sweep`` to ``p``."""
     p.add_argument("--space", required=True, metavar="FILE", help="space YAML (config/sweep/)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
     sel = p.add_mutually_exclusive_group()
@@ -37,11 +32,21 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="never show a progress bar")
 
 
+def add_merge_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of ``merge`` to ``p``."""
+    p.add_argument("--space", required=True, metavar="FILE", help="the chunks' space")
+    p.add_argument("--out", required=True, metavar="FILE.csv")
+    p.add_argument("--timings-out", default=None, metavar="FILE.csv")
+    p.add_argument("--timings", nargs="*", default=[], metavar="CHUNK_TIMINGS.csv")
+    p.add_argument("--chunks", nargs="+", required=True, metavar="CHUNK.csv")
+
+
 def sweep_run(args: argparse.Namespace) -> int:
-    """``coal sweep``: evaluate the selected points and write them; returns the exit status."""
+    """``sweep``: evaluate the selected points and write them; returns the exit status."""
     from coal.config import ConfigError
-    from coal.study.space import SpaceError, load_space
-    from coal.study.sweep import parse_selection, run_sweep, write_rows
+    from coal.study.robustness.points import write_rows
+    from coal.study.robustness.space import SpaceError, load_space
+    from coal.study.robustness.sweep import parse_selection, run_sweep
 
     try:
         space = load_space(args.space)
@@ -77,33 +82,16 @@ def sweep_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_merge(args: argparse.Namespace) -> int:
-    from coal.study.space import SpaceError, load_space
-    from coal.study.sweep import merge_chunks
+def merge_run(args: argparse.Namespace) -> int:
+    """``merge``: join a sweep's chunk CSVs into one, in point order; returns the exit status."""
+    from coal.study.robustness.points import merge_chunks
+    from coal.study.robustness.space import SpaceError, load_space
 
     try:
         n = load_space(args.space).n_points()
         merge_chunks(args.chunks, args.out, n, args.timings, args.timings_out)
     except (SpaceError, ValueError, OSError) as exc:
-        print(f"coal sweep merge: error: {exc}", file=sys.stderr)
+        print(f"coal merge: error: {exc}", file=sys.stderr)
         return 2
     print(f"merged {len(args.chunks)} chunks, {n} points -> {args.out}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m coal.study.sweep_cli merge ...``; returns the exit status."""
-    p = argparse.ArgumentParser(prog="python -m coal.study.sweep_cli", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    merge = sub.add_parser("merge", help="merge chunk CSVs into one, in point order")
-    merge.add_argument("--space", required=True, metavar="FILE", help="the chunks' space")
-    merge.add_argument("--out", required=True, metavar="FILE.csv")
-    merge.add_argument("--timings-out", default=None, metavar="FILE.csv")
-    merge.add_argument("--timings", nargs="*", default=[], metavar="CHUNK_TIMINGS.csv")
-    merge.add_argument("--chunks", nargs="+", required=True, metavar="CHUNK.csv")
-    args = p.parse_args(argv)
-    return _sweep_merge(args)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
