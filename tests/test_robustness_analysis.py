@@ -29,12 +29,12 @@ from scipy.stats import binomtest
 from coal.study import stats
 from coal.study.cli import main as study_cli
 from coal.study.precision import DIGITS
+from coal.study.robustness import plots, sets
 from coal.study.robustness import points as P
 from coal.study.robustness import sensitivity as SA
-from coal.study.robustness import sets
 from coal.study.robustness import summary as S
 from coal.study.robustness import verdicts as V
-from coal.study.tables import Reference
+from coal.study.tables import Reference, load_references
 
 REPO = Path(__file__).resolve().parents[1]
 #: SALib's bootstrap as the study runs it.
@@ -402,7 +402,128 @@ def test_readme_injection(tmp_path: Path) -> None:
     assert stamp.read_text() == "new block\n"
 
 
+# ---------------------------------------------------------------- the figures draw the summary
+
+
+def _drawn_labels(fig: Any) -> dict[str, list[str]]:
+    """Parameter -> the lines drawn above its points (``[distance, verdict]`` or ``[verdict]``)."""
+    return {
+        str(t.get_gid()).split(":", 1)[1]: t.get_text().splitlines()
+        for ax in fig.axes
+        for t in ax.texts
+        if str(t.get_gid()).startswith("verdict:")
+    }
+
+
+def _laptop_summary() -> tuple[P.Points, dict[str, Any], dict[str, Any]]:
+    root = REPO / "results" / "robustness" / "laptop"
+    rows = P.read_points(root / "points.csv")
+    refs = load_references(REPO / "references.yaml")
+    return rows, sets.consistent_masks(rows, refs), json.loads((root / "summary.json").read_text())
+
+
+def test_the_consistent_set_figure_draws_the_summary_tables_verdicts() -> None:
+    """figures/robustness_space.png labels each parameter as the summary's table does."""
+    import matplotlib.pyplot as plt
+
+    rows, masks, summary = _laptop_summary()
+    basis = S.pinning_basis(summary)
+    assert basis == "within_5pct"  # no point within 1 %: the table is on the near set
+    table = {p["parameter"]: p for p in summary["pinning"][basis]}
+    fig = plots.plot_consistent_set(rows, masks, summary)
+    drawn = _drawn_labels(fig)
+    assert {k: v[-1] for k, v in drawn.items()} == {k: p["verdict"] for k, p in table.items()}
+    assert {k: v[0] for k, v in drawn.items()} == {
+        k: f"{p['statistic']:.2f}" for k, p in table.items()
+    }
+    assert sorted(k for k, p in table.items() if p["verdict"] == "pinned") == [
+        "bargaining_period",
+        "table_cost",
+    ]  # issue 18: the figure called every parameter undetermined
+    md = (REPO / "results" / "robustness" / "laptop" / "summary.md").read_text()
+    for name, p in table.items():  # the Markdown table, row by row
+        assert re.search(rf"^\| `{name}` \|.*\| {p['verdict']} \|$", md, re.M), name
+    assert {ax.get_xlabel() for ax in fig.axes[:3]} == {"horizon"}
+    plt.close(fig)
+
+
+def test_the_consistent_set_figure_follows_the_summary_to_the_1pct_set() -> None:
+    """With enough points within 1 %, table and figure both show the 1 % set's verdicts."""
+    import matplotlib.pyplot as plt
+
+    rows, masks, summary = _laptop_summary()
+    summary["consistent_set"]["within_1pct"]["n"] = sets.MIN_SET_SIZE
+    summary["pinning"]["within_1pct"] = [
+        {**p, "verdict": "constrained", "statistic": 0.42}
+        for p in summary["pinning"]["within_5pct"]
+    ]
+    assert S.pinning_basis(summary) == "within_1pct"
+    fig = plots.plot_consistent_set(rows, masks, summary)
+    assert set(map(tuple, _drawn_labels(fig).values())) == {("0.42", "constrained")}
+    assert "| constrained |" in S.summary_markdown(summary)
+    plt.close(fig)
+
+
+def test_the_heat_maps_x_axis_is_a_parameter_the_design_varies() -> None:
+    rows = P.Points.from_rows(
+        [
+            {
+                "point": i,
+                "horizon": 8,
+                "steps": 16 + 8 * (i % 2),
+                "pairing": "random",
+                "status": "ok",
+            }
+            for i in range(4)
+        ]
+    )
+    smoke = {"parameters": ["steps", "coalition_lifetime", "pairing"]}
+    assert plots.heatmap_x(rows, smoke, exclude=("coalition_lifetime", "pairing")) == "steps"
+    laptop = {"parameters": ["steps", "horizon", "pairing"]}
+    assert plots.heatmap_x(rows, laptop, exclude=("pairing",)) == "horizon"
+
+
 # ---------------------------------------------------------------- through the workflow
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["smoke", "laptop"])
+def test_the_documented_robustness_commands_leave_a_fresh_clone_clean(
+    preset: str, tmp_path: Path
+) -> None:
+    """`snakemake -j2 robustness [--config sweep=smoke]` in a fresh clone: `git status` clean.
+
+    laptop is committed whole (its wall times are a log), smoke is ignored whole.
+    """
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True, timeout=300)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SNAKEMAKE")}
+    env["PYTHONPATH"] = str(clone / "src")
+    env["JUPYTER_PATH"] = str(Path(sys.prefix) / "share" / "jupyter")
+    config = [] if preset == "laptop" else ["--config", f"sweep={preset}"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-j2", "robustness", *config],
+        cwd=clone,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=3600,
+    )
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    for path in (
+        f"results/robustness/{preset}/summary.json",
+        f"results/notebooks/robustness_{preset}.html",
+        f"results/logs/sweep_{preset}.timings.csv",
+    ):
+        assert (clone / path).is_file(), path
+    status = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=all"],
+        cwd=clone,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert status == "", status
 
 
 @pytest.mark.slow

@@ -123,15 +123,15 @@ BAD = {
     ),
     "samples = 0": (
         {"method": "lhs", "samples": 0, "parameters": {}},
-        ["samples", "= 0", "integer > 0"],
+        ["samples", "= 0", "integer >= 1"],
     ),
     "samples < 0": (
         {"method": "lhs", "samples": -3, "parameters": {}},
-        ["samples", "= -3", "integer > 0"],
+        ["samples", "= -3", "integer >= 1"],
     ),
     "samples not an integer": (
         {"method": "lhs", "samples": 2.5, "parameters": {}},
-        ["samples", "integer > 0"],
+        ["samples", "= 2.5", "integer >= 1"],
     ),
     "unknown method": (
         {"method": "halton", "samples": 4, "parameters": {}},
@@ -193,7 +193,27 @@ BAD = {
     ),
     "bad pairing seeds": (
         {"method": "grid", "samples": 1, "pairing_seeds": 0, "parameters": {}},
-        ["pairing_seeds", "count > 0"],
+        ["pairing_seeds", "= 0", "integer >= 1 or a non-empty list"],
+    ),
+    "num_levels without morris": (
+        {"method": "grid", "samples": 1, "num_levels": 4, "parameters": {}},
+        ["num_levels", "morris setting"],
+    ),
+    "second_order without saltelli": (
+        {"method": "lhs", "samples": 4, "second_order": True, "parameters": {}},
+        ["second_order", "saltelli setting"],
+    ),
+    "NaN range end": (
+        {
+            "method": "lhs",
+            "samples": 4,
+            "parameters": {"input_weight": {"low": 0.1, "high": math.nan}},
+        },
+        ["parameters.input_weight.high", "nan", "finite"],
+    ),
+    "range without high": (
+        {"method": "lhs", "samples": 4, "parameters": {"horizon": {"low": 5}}},
+        ["parameters.horizon", "'high'"],
     ),
 }
 
@@ -234,6 +254,65 @@ def test_the_json_schema_refuses_the_structural_cases_too(case: str) -> None:
     body, _ = BAD[case]
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(body, SCHEMA)
+
+
+# ---------------------------------------------------------------- where the files are (issue 18)
+
+
+@pytest.mark.parametrize("mode", ["anchored", "free"])
+def test_a_missing_references_file_is_one_line_naming_the_key_and_the_path(
+    mode: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    body = {"method": "grid", "samples": 1, "mode": mode, "parameters": {}}
+    path = _write(tmp_path, {**body, "references": "nowhere/references.yaml"})
+    missing = str(tmp_path / "nowhere" / "references.yaml")
+    with pytest.raises(SpaceError) as info:
+        load_space(path)
+    message = str(info.value)
+    assert "references" in message and repr(missing) in message and "\n" not in message
+    out = tmp_path / "points.csv"
+    assert coal_main(["sweep", "--space", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and repr(missing) in err and "Traceback" not in err
+    assert not out.exists()
+    # the same file, with a references file that exists, loads: the check is not always on
+    (tmp_path / "nowhere").mkdir()
+    (tmp_path / "nowhere" / "references.yaml").write_text(Path(REFS).read_text())
+    assert load_space(path).references == tmp_path / "nowhere" / "references.yaml"
+
+
+def test_a_space_file_anywhere_resolves_its_paths_from_itself(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    own = tmp_path / "mine" / "spaces"
+    own.mkdir(parents=True)
+    (tmp_path / "mine" / "references.yaml").write_text(Path(REFS).read_text())
+    path = own / "tiny.yaml"
+    body = {
+        "method": "grid",
+        "samples": 1,
+        "mode": "free",
+        "references": "../references.yaml",  # relative to the space file, not the cwd
+        "parameters": {"steps": 10, "horizon": 4, "pairing": "sequential"},
+    }
+    path.write_text(yaml.safe_dump(body, sort_keys=False))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # no references.yaml here, no config/sweep/
+    space = load_space(path.resolve())
+    assert space.references == own / "../references.yaml"
+    assert space.references.resolve() == (tmp_path / "mine" / "references.yaml").resolve()
+    out = elsewhere / "points.csv"
+    assert coal_main(["sweep", "--space", str(path.resolve()), "--out", str(out)]) == 0
+    assert out.read_text().count("\n") == 2  # the header and the one point
+
+
+def test_the_packaged_schema_is_the_one_load_space_uses() -> None:
+    import coal.study.robustness.space as space_module
+
+    assert SCHEMA_FILE.parent == Path(space_module.__file__).parent
+    assert SCHEMA["required"] == ["method", "samples"]  # no parameters: the default point
+    assert not (REPO / "config" / "sweep.schema.yaml").exists()  # one copy, the package's
 
 
 # ---------------------------------------------------------------- one point

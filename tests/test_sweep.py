@@ -287,7 +287,7 @@ def test_smoke_preset_through_the_workflow(smoke_repo: Path) -> None:
     assert [r["point"] for r in rows] == [str(i) for i in range(len(rows))]
     assert {r["status"] for r in rows} == {"ok"}
     assert {r["runtime_s"] for r in rows} == {""}
-    assert len(_rows(smoke_repo / "results/robustness/smoke/timings.csv")) == len(rows)
+    assert len(_rows(smoke_repo / "results/logs/sweep_smoke.timings.csv")) == len(rows)
     assert sorted(p.name for p in (smoke_repo / CHUNKS).glob("*[0-9].csv")) == [
         "0-3.csv", "3-6.csv", "6-8.csv"
     ]  # fmt: skip

@@ -1,6 +1,8 @@
 # Smoke preset: a handful of short runs that exercise every part of the sweep (anchored
 # derivation, grid decoding, deterministic and random pairing, seed means, margins) in
 # well under a minute on 2 cores. For the tests and the SLURM test, not for conclusions.
+# Its outputs (results/robustness/smoke/, results/notebooks/robustness_smoke.*) are not
+# committed: `snakemake -j2 robustness --config sweep=smoke` leaves `git status` clean.
 preset: smoke
 description: "8 short points: steps x lifetime x pairing, anchored, 2 pairing seeds."
 method: grid

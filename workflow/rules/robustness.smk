@@ -11,8 +11,9 @@
 # size. A killed run resumes: the finished chunks stay, only the others run again. The
 # merged points.csv (coal.study.robustness.points) depends only on the rows (sorted by point;
 # every float at 6 significant digits, coal.study.precision), so it is byte-identical whatever
-# the chunk size, -j, or interruptions. Wall times go to timings.csv, kept apart from the
-# results and never committed (they differ on every run).
+# the chunk size, -j, or interruptions. Wall and CPU times go to
+# results/logs/sweep_<preset>.timings.csv, apart from the results and never committed (they
+# differ on every run).
 #
 # The chunk list is computed by an input function, so a space file is read (and fully
 # validated, naming the bad key) only when its points.csv is requested: the default target
@@ -65,7 +66,8 @@ rule sweep_merge:
         sources=[STUDY_CLI, *sources("coal.study.robustness.commands")],
     output:
         points=f"{SWEEP_DIR}/points.csv",
-        timings=f"{SWEEP_DIR}/timings.csv",
+        # wall and CPU times differ on every run: a log, never a committed result
+        timings="results/logs/sweep_{preset}.timings.csv",
     log:
         "results/logs/sweep_merge_{preset}.log",
     params:

@@ -3,13 +3,23 @@
 # figures and its rendered copy; for the laptop preset the summary also goes into the README.
 #
 #   snakemake -j2 robustness                       # the laptop preset (Morris screening)
-#   snakemake -j2 robustness --config sweep=smoke  # another preset: smoke, laptop, full
+#   snakemake -j2 robustness --config sweep=smoke  # another preset: smoke, laptop_free, full
+#
+# What a preset <p> writes (the reference configuration):
+#   results/robustness/<p>/points.csv, summary.json, summary.md    the sweep and its summary
+#   figures/robustness_{space,claims}.png, figures/sensitivity.png  laptop only (the README's)
+#   results/robustness/<p>/figures/*.png                            any other preset's figures
+#   results/notebooks/robustness_<p>.{ipynb,html}                   the executed notebook
+#   results/logs/                                                   logs and wall times
+# laptop and laptop_free are committed whole; every other preset's outputs are ignored
+# whole (results/robustness/.gitignore, .gitignore). smoke is 8 short points that exercise
+# every part of the sweep and the analysis in about a minute: for the tests, not for
+# conclusions.
 #
 # The preset is read at parse time, so every path below is a plain string (recorded in
 # Snakemake's metadata, like the other notebooks' parameters). Only the laptop preset writes
 # figures/ and the README: those are the committed outputs, and a smoke run (the test
 # suite's) must not overwrite them. Any other preset keeps its figures next to its summary.
-
 #
 # The sweep's points depend only on the space file, so points.csv is read from the shared
 # results/robustness/<preset>/; the analysis writes under out() like every other rule, so an

@@ -23,11 +23,11 @@ from numpy.typing import NDArray
 from coal.results import atomic_write_bytes
 from coal.study.robustness.points import CLAIMS, Points
 from coal.study.robustness.sets import RELATIVE_TOL, SEED
-from coal.study.robustness.summary import SET_NAMES, SETS
+from coal.study.robustness.summary import SET_NAMES, SETS, pinning_basis
 from coal.study.robustness.verdicts import fmt_level, level_name
 from coal.study.stats import level_codes
 
-__all__ = ["plot_claims", "plot_consistent_set", "plot_sensitivity", "save_png"]
+__all__ = ["heatmap_x", "plot_claims", "plot_consistent_set", "plot_sensitivity", "save_png"]
 
 
 def save_png(fig: Figure, path: str | Path, dpi: int = 150) -> None:
@@ -44,7 +44,7 @@ def plot_consistent_set(
     points: Points,
     masks: Mapping[str, NDArray[np.bool_]],
     summary: Mapping[str, Any],
-    x: str = "horizon",
+    x: str | None = None,
     y: str = "coalition_lifetime",
     by: str = "pairing",
 ) -> Figure:
@@ -54,14 +54,22 @@ def plot_consistent_set(
     the smallest ``max_abs_err`` (the largest relative miss of the four Table I
     entries) among the design's points there, on a log scale, so the figure is
     informative even when few points reproduce Table I; its text is the number
-    within 1 % / at the printed precision, and in total.
+    within 1 % / at the printed precision, and in total. ``x`` defaults to
+    ``horizon`` if the design varies it, else to its first other varying
+    numeric parameter (:func:`heatmap_x`).
     Bottom: every varying parameter's points on the parameter's rank scale
     (levels in order, equally spaced: the scale on which the KS distance is
     measured), coloured by the same miss; the 1 % set is ringed in black, the
-    printed-precision set in red; above, the pinning distance and verdict.
+    printed-precision set in red, the near set (when the table's pinning is on
+    it) in orange; above each parameter, the distance and verdict of the
+    summary's pinning table (:func:`~coal.study.robustness.summary.pinning_basis`):
+    the figure and the table draw the same numbers. Each verdict's text carries
+    the gid ``verdict:<parameter>``.
     """
     from matplotlib.colors import LogNorm
 
+    x = heatmap_x(points, summary, exclude=(y, by)) if x is None else x
+    basis = pinning_basis(summary)
     xs, ys = points[x].astype(float), points[y].astype(float)
     groups = sorted(set(points[by].tolist()), key=str)
     xl, yl = np.unique(xs), np.unique(ys)
@@ -96,7 +104,8 @@ def plot_consistent_set(
         ax.set_ylabel(y, fontsize=8)
         ax.set_title(f"{by} = {level_name(g)}  (n = {int(in_g.sum())})", fontsize=8)
     ax = fig.add_subplot(grid[1, :])
-    pins = summary["pinning"]["within_1pct"]
+    pins = summary["pinning"][basis]
+    near = masks[basis] if basis != "within_1pct" else None
     rng = np.random.default_rng(SEED)  # deterministic jitter
     image = None
     for k, pin in enumerate(pins):
@@ -110,17 +119,34 @@ def plot_consistent_set(
         )
         ax.scatter(px[one], pos[one], s=22, facecolor="none", edgecolor="black", lw=0.7)
         ax.scatter(px[printed], pos[printed], s=40, facecolor="none", edgecolor="tab:red", lw=0.8)
+        if near is not None:
+            ax.scatter(px[near], pos[near], s=30, facecolor="none", edgecolor="tab:orange", lw=0.7)
         stat = "" if pin["statistic"] is None else f"{pin['statistic']:.2f}\n"
-        ax.text(k, 1.08, f"{stat}{pin['verdict']}", ha="center", va="bottom", fontsize=6)
+        ax.text(
+            k,
+            1.08,
+            f"{stat}{pin['verdict']}",
+            ha="center",
+            va="bottom",
+            fontsize=6,
+            gid=f"verdict:{pin['parameter']}",
+        )
     ax.set_xticks(
         range(len(pins)), [p["parameter"] for p in pins], rotation=30, ha="right", fontsize=7
     )
     ax.set_yticks([0, 1], ["lowest level", "highest"], fontsize=7)
     ax.set_ylim(-0.08, 1.3)
     ax.set_xlim(-0.6, len(pins) - 0.4)
+    drawn = any(p["statistic"] is not None for p in pins)
+    ringed = "within 1 % (black), at printed precision (red)"
+    if near is not None:
+        ringed += ", within 5 % (orange)"
+    on = {"within_1pct": "the 1 % set", "within_5pct": "the near set (within 5 %)"}[basis]
     ax.set_title(
-        "Each parameter's points, coloured by their miss (failed runs: x); ringed: within 1 % "
-        "(black), at printed precision (red); above: KS/TV distance and Table I's verdict",
+        "Each parameter's points, coloured by their miss (failed runs: x)\n"
+        f"ringed: {ringed}\n"
+        f"above: {'KS/TV distance and ' if drawn else ''}Table I's verdict on {on}, "
+        f"{summary['consistent_set'][basis]['n']} points, as in the summary's table",
         fontsize=7,
     )
     if image is not None:
@@ -134,6 +160,18 @@ def plot_consistent_set(
         fontsize=9,
     )
     return fig
+
+
+def heatmap_x(points: Points, summary: Mapping[str, Any], exclude: tuple[str, ...] = ()) -> str:
+    """Return the heat maps' x axis: ``horizon`` if the design varies it, else its first other one.
+
+    Among the design's varying parameters (``summary["parameters"]``, in file
+    order) that are numeric and not in ``exclude``; ``horizon`` when none is.
+    """
+    varying = [p for p in summary["parameters"] if p not in exclude and points.is_ordered(p)]
+    if "horizon" in varying or not varying:
+        return "horizon"
+    return str(varying[0])
 
 
 def plot_claims(summary: Mapping[str, Any]) -> Figure:

@@ -49,7 +49,6 @@ from coal.study import precision
 
 __all__ = [
     "DERIVED",
-    "METHODS",
     "SCHEMA_FILE",
     "Levels",
     "Range",
@@ -60,29 +59,9 @@ __all__ = [
 
 #: The format of a space file (JSON Schema, shipped with the package).
 SCHEMA_FILE = Path(__file__).with_name("sweep.schema.yaml")
-#: Sampling methods. ``sobol_indices`` is another name for ``saltelli``.
-METHODS: tuple[str, ...] = ("grid", "sobol", "lhs", "morris", "saltelli", "sobol_indices")
-#: Keys that ``mode: anchored`` derives from ``steps`` (never sampled there).
+#: Keys that ``mode: anchored`` derives from ``steps`` (never sampled there): what
+#: :meth:`Space._anchor` returns.
 DERIVED: tuple[str, ...] = ("state_weight", "source_max")
-MODES: tuple[str, ...] = ("anchored", "free")
-#: Default number of pairing seeds behind a ``pairing: random`` point.
-DEFAULT_PAIRING_SEEDS = 10
-_TOP_KEYS = frozenset(
-    {
-        "preset",
-        "description",
-        "method",
-        "samples",
-        "seed",
-        "mode",
-        "pairing_seeds",
-        "references",
-        "num_levels",
-        "second_order",
-        "parameters",
-    }
-)
-_RANGE_KEYS = frozenset({"low", "high", "log", "integer"})
 
 
 class SpaceError(ValueError):
@@ -174,7 +153,7 @@ class Space:
     preset
         The space's name (``smoke``, ``laptop``, ``full``, ...).
     method
-        Sampling method, one of :data:`METHODS` (``sobol_indices`` is stored as ``saltelli``).
+        Sampling method, one of the schema's (``sobol_indices`` is stored as ``saltelli``).
     samples
         The method's size: levels per range (grid), points (sobol, lhs),
         trajectories (morris) or the base sample ``N`` (saltelli).
@@ -358,14 +337,104 @@ def _fail(where: str, key: str, msg: str) -> SpaceError:
     return SpaceError(f"space {where}: {key} {msg}")
 
 
+# ---------------------------------------------------------------- the schema's checks
+
+
+@functools.cache
+def _schema() -> dict[str, Any]:
+    schema: dict[str, Any] = yaml.safe_load(SCHEMA_FILE.read_text())
+    return schema
+
+
+_TYPE_WORDS = {
+    "integer": "an integer",
+    "number": "a number",
+    "string": "text",
+    "boolean": "true or false",
+    "null": "null",
+    "array": "a list",
+    "object": "a mapping",
+}
+
+
+def _allowed(schema: Mapping[str, Any]) -> str:
+    """Say what a (sub)schema allows: ``an integer >= 1``, ``one of grid, lhs``."""
+    if "enum" in schema:
+        return "one of " + ", ".join(str(v) for v in schema["enum"])
+    if "oneOf" in schema:
+        return " or ".join(_allowed(b) for b in schema["oneOf"])
+    kinds = [schema["type"]] if isinstance(schema.get("type"), str) else schema.get("type", [])
+    if kinds == ["array"]:
+        text = "a non-empty list" if schema.get("minItems") else "a list"
+        if schema.get("uniqueItems"):
+            text += " of distinct values"
+        items = schema.get("items", {})
+        return text + (f" ({_allowed(items)} each)" if items else "")
+    if kinds == ["object"] and "properties" in schema:
+        return "a mapping {" + ", ".join(schema["properties"]) + "}"
+    text = " or ".join(_TYPE_WORDS[k] for k in kinds) or "a value"
+    if "minimum" in schema:
+        text += f" >= {schema['minimum']}"
+    if schema.get("minLength"):
+        text = "non-empty " + text
+    return text
+
+
+def _branch(error: Any) -> Any:
+    """Return the error inside the ``oneOf`` branch of the value's own type, else ``error``."""
+    while error.validator == "oneOf" and error.context:
+        # a branch whose only complaint is its type is not the branch the value meant
+        meant = [
+            e for e in error.context if not (e.validator == "type" and len(e.relative_path) == 0)
+        ]
+        if not meant:
+            break
+        error = meant[0]
+    return error
+
+
+def _schema_message(error: Any) -> str:
+    """One line naming the key, its value and what the schema allows."""
+    path = ".".join(str(p) for p in error.absolute_path)
+    top = error.absolute_path[0] if error.absolute_path else None
+    if error.validator == "enum" and "propertyNames" in error.relative_schema_path:
+        names = ", ".join(str(v) for v in error.validator_value)
+        return f"{path}.{error.instance} is not a config key; allowed: {names}"
+    if error.validator == "additionalProperties":
+        extra = sorted(set(error.instance) - set(error.schema["properties"]), key=str)
+        allowed = ", ".join(error.schema["properties"])
+        if not path:
+            return f"{extra[0]!r} is not a space key; allowed: {allowed}"
+        return f"{path} has unknown range key {extra[0]!r}; allowed: {allowed}"
+    if error.validator == "required":
+        missing = [k for k in error.validator_value if k not in error.instance]
+        return f"{path or 'the file'} needs {missing[0]!r} ({_allowed(error.schema)})"
+    if error.validator == "minItems" and top == "parameters":
+        return f"{path} is an empty list: give at least one level"
+    if error.validator == "not":  # an if/then rule: its description says what is wrong
+        return f"{path or 'the file'}: {error.schema['description']}"
+    # the whole property's rule (e.g. both forms of pairing_seeds), not one branch's
+    schema = _schema()["properties"][top] if len(error.absolute_path) == 1 else error.schema
+    return f"{path} = {error.instance!r} is not allowed: must be {_allowed(schema)}"
+
+
+def _check_schema(where: str, raw: Any) -> None:
+    """Validate the file's structure with ``sweep.schema.yaml``; the first error, in one line."""
+    import jsonschema  # only a space file pays for it
+
+    validator = jsonschema.Draft202012Validator(_schema())
+    error = next(iter(validator.iter_errors(raw)), None)
+    if error is not None:
+        raise SpaceError(f"space {where}: {_schema_message(_branch(error))}")
+
+
+# ---------------------------------------------------------------- what JSON Schema cannot say
+
+
 def _is_int(v: Any) -> bool:
     return not isinstance(v, bool) and (
         isinstance(v, int) or (isinstance(v, float) and v.is_integer())
     )
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _check_value(where: str, key: str, value: Any, base: Mapping[str, Any]) -> None:
@@ -379,13 +448,17 @@ def _check_value(where: str, key: str, value: Any, base: Mapping[str, Any]) -> N
 def _parse_param(
     where: str, key: str, raw: Any, prop: Mapping[str, Any], base: Mapping[str, Any]
 ) -> Spec:
+    """One parameter's spec, its structure already checked by the schema.
+
+    Left to Python: what the experiment's schema allows for ``key`` (integer
+    keys, bounds, categories), finite range ends, ``low <= high``, a log range
+    above 0.
+    """
     kinds = [prop["type"]] if isinstance(prop.get("type"), str) else list(prop.get("type", []))
     integer = "integer" in kinds
     numeric = integer or "number" in kinds
     name = f"parameters.{key}"
     if isinstance(raw, list):
-        if not raw:
-            raise _fail(where, name, "is an empty list: give at least one level")
         for v in raw:
             if integer and not _is_int(v):
                 raise _fail(where, name, f"has level {v!r}: {key} is an integer key")
@@ -395,28 +468,12 @@ def _parse_param(
             raise _fail(where, name, f"repeats a level in {list(raw)!r}: levels must be distinct")
         return levels[0] if len(levels) == 1 else Levels(levels)
     if isinstance(raw, dict):
-        extra = sorted(set(raw) - _RANGE_KEYS, key=str)
-        if extra:
-            raise _fail(
-                where, name, f"has unknown range key {extra[0]!r}; allowed: low, high, log, integer"
-            )
         if not numeric:
             raise _fail(where, name, "cannot be a range: it is not numeric; give a list of levels")
         for b in ("low", "high"):
-            if b not in raw:
-                raise _fail(
-                    where, name, f"range needs {b!r} (a range is {{low, high, log, integer}})"
-                )
-            if not _is_num(raw[b]):
+            if not math.isfinite(raw[b]):
                 raise _fail(
                     where, f"{name}.{b}", f"= {raw[b]!r} is not allowed: must be a finite number"
-                )
-        for flag in ("log", "integer"):
-            if flag in raw and not isinstance(raw[flag], bool):
-                raise _fail(
-                    where,
-                    f"{name}.{flag}",
-                    f"= {raw[flag]!r} is not allowed: must be true or false",
                 )
         lo, hi = raw["low"], raw["high"]
         is_int = bool(raw.get("integer", integer))
@@ -450,13 +507,36 @@ def _parse_param(
     return int(raw) if integer and raw is not None else raw
 
 
+def _get(raw: Mapping[str, Any], key: str) -> Any:
+    """Return a top-level value of the file, or the schema's default for it."""
+    return raw.get(key, _schema()["properties"][key]["default"])
+
+
+def _references(where: str, path: Path, raw: Mapping[str, Any], override: Any) -> Path:
+    """Return the references file: the argument, else the file's key (relative to the file).
+
+    Without either, ``references.yaml`` in the working directory. It must exist
+    in every mode: the sweep measures its errors against it.
+    """
+    if override is not None:
+        refs, origin = Path(override), "references (argument)"
+    elif "references" in raw:
+        refs, origin = path.parent / raw["references"], "references"
+    else:
+        refs, origin = Path("references.yaml"), "references (default)"
+    if not refs.is_file():
+        raise _fail(where, origin, f"= {str(refs)!r} is not a file: give the references.yaml path")
+    return refs
+
+
 def load_space(path: str | Path, references: str | Path | None = None) -> Space:
     """Read and validate a space file.
 
     Parameters
     ----------
     path
-        The space YAML (format: ``config/sweep.schema.yaml``).
+        The space YAML (format: :data:`SCHEMA_FILE`), anywhere: its relative
+        paths are resolved from its own folder.
     references
         ``references.yaml`` to use instead of the file's ``references`` key
         (which is relative to the space file; default: ``references.yaml`` in
@@ -483,81 +563,21 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
         raise SpaceError(f"space file {where} is not valid YAML: {exc}") from None
     if not isinstance(raw, dict):
         raise SpaceError(f"space file {where} must hold a mapping (method, samples, parameters)")
-    unknown = sorted(set(raw) - _TOP_KEYS, key=str)
-    if unknown:
-        raise _fail(
-            where, repr(unknown[0]), f"is not a space key; allowed: {', '.join(sorted(_TOP_KEYS))}"
-        )
+    _check_schema(where, raw)
 
-    method = raw.get("method")
-    if method not in METHODS:
-        raise _fail(
-            where, "method", f"= {method!r} is not allowed: must be one of {', '.join(METHODS)}"
-        )
-    method = "saltelli" if method == "sobol_indices" else str(method)
-    samples: Any = raw.get("samples")
-    if not _is_int(samples) or int(samples) <= 0:
-        raise _fail(where, "samples", f"= {samples!r} is not allowed: must be an integer > 0")
-    samples = int(samples)
+    method = "saltelli" if raw["method"] == "sobol_indices" else str(raw["method"])
+    samples = int(raw["samples"])
     if method in ("sobol", "saltelli") and samples & (samples - 1):
         raise _fail(
             where, "samples", f"= {samples} is not allowed: method {method} needs a power of 2"
         )
-    seed = raw.get("seed", 0)
-    if not _is_int(seed) or seed < 0:
-        raise _fail(where, "seed", f"= {seed!r} is not allowed: must be an integer >= 0")
-    mode = raw.get("mode", "anchored")
-    if mode not in MODES:
-        raise _fail(where, "mode", f"= {mode!r} is not allowed: must be one of {', '.join(MODES)}")
-    num_levels = raw.get("num_levels", 6)
-    if "num_levels" in raw and method != "morris":
-        raise _fail(where, "num_levels", f"is a morris setting; method is {method}")
-    if not _is_int(num_levels) or num_levels < 2:
-        raise _fail(
-            where, "num_levels", f"= {num_levels!r} is not allowed: must be an integer >= 2"
-        )
-    second_order = raw.get("second_order", False)
-    if "second_order" in raw and method != "saltelli":
-        raise _fail(where, "second_order", f"is a saltelli setting; method is {method}")
-    if not isinstance(second_order, bool):
-        raise _fail(
-            where, "second_order", f"= {second_order!r} is not allowed: must be true or false"
-        )
+    ps = _get(raw, "pairing_seeds")
+    pairing_seeds = tuple(int(s) for s in ps) if isinstance(ps, list) else tuple(range(int(ps)))
+    mode = str(_get(raw, "mode"))
+    refs_path = _references(where, path, raw, references)
 
-    ps = raw.get("pairing_seeds", DEFAULT_PAIRING_SEEDS)
-    if _is_int(ps) and ps > 0:
-        pairing_seeds = tuple(range(int(ps)))
-    elif isinstance(ps, list) and ps and all(_is_int(s) and s >= 0 for s in ps):
-        pairing_seeds = tuple(int(s) for s in ps)
-        if len(set(pairing_seeds)) != len(pairing_seeds):
-            raise _fail(where, "pairing_seeds", f"= {ps!r} is not allowed: seeds must be distinct")
-    else:
-        raise _fail(
-            where,
-            "pairing_seeds",
-            f"= {ps!r} is not allowed: a count > 0 or a non-empty list of integers >= 0",
-        )
-
-    if references is not None:
-        refs_path = Path(references)
-    elif "references" in raw:
-        if not isinstance(raw["references"], str):
-            raise _fail(where, "references", "must be a path (text)")
-        refs_path = path.parent / raw["references"]
-    else:
-        refs_path = Path("references.yaml")
-
-    params = raw.get("parameters", {}) or {}
-    if not isinstance(params, dict):
-        raise _fail(where, "parameters", "must be a mapping of config keys to specs")
+    params = raw.get("parameters") or {}
     props = load_schema()["properties"]
-    bad = sorted((k for k in params if k not in props), key=str)
-    if bad:
-        raise _fail(
-            where,
-            f"parameters.{bad[0]}",
-            f"is not a config key; allowed: {', '.join(sorted(props))}",
-        )
     if mode == "anchored":
         derived = [k for k in DERIVED if k in params]
         if derived:
@@ -578,25 +598,18 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
         raise SpaceError(
             f"space {where}: the fixed parameters are not valid together: {exc}"
         ) from None
-    if mode == "anchored" and not refs_path.is_file():
-        raise _fail(
-            where, "references", f"= {str(refs_path)!r} is not a file (anchored mode needs it)"
-        )
 
-    preset = raw.get("preset", path.stem)
-    if not isinstance(preset, str) or not preset:
-        raise _fail(where, "preset", f"= {preset!r} is not allowed: must be a name")
     space = Space(
-        preset=preset,
+        preset=raw.get("preset", path.stem),
         method=method,
         samples=samples,
-        seed=int(seed),
-        mode=str(mode),
+        seed=int(_get(raw, "seed")),
+        mode=mode,
         pairing_seeds=pairing_seeds,
         parameters=specs,
         references=refs_path,
-        num_levels=int(num_levels),
-        second_order=second_order,
+        num_levels=int(_get(raw, "num_levels")),
+        second_order=bool(_get(raw, "second_order")),
         path=path,
         _base=base,
     )

@@ -1,15 +1,27 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 title: coal robustness-study parameter space
 description: >
-  A space file of config/sweep/ (read by coal.study.space.load_space, run by
-  `coal sweep`). It names the sampling method and its size, and gives any
-  experiment config key (src/coal/config/schema.yaml) a fixed value, a list of
-  levels or a range; keys left out keep their packaged defaults. coal checks
-  the same rules itself, plus what JSON Schema cannot say (low <= high, a log
-  range above 0, values allowed by the experiment schema, anchored keys).
+  A space file of the robustness study (config/sweep/*.yaml, or anywhere: its
+  relative paths resolve from its own folder), read by
+  coal.study.robustness.space.load_space, which validates it with this schema
+  and then checks what JSON Schema cannot say (low <= high, finite range ends,
+  a log range above 0, a power of 2 for sobol and saltelli, values allowed by
+  the experiment schema src/coal/config/schema.yaml, the keys that anchored
+  mode derives, the references file on disk). It names the sampling method and
+  its size, and gives any experiment config key a fixed value, a list of
+  levels or a range; keys left out keep their packaged defaults.
 type: object
 additionalProperties: false
-required: [method, samples, parameters]
+required: [method, samples]
+allOf:
+  - if: {required: [num_levels], properties: {method: {not: {const: morris}}}}
+    then:
+      description: "num_levels is a morris setting: remove it, or use method: morris"
+      not: {required: [num_levels]}
+  - if: {required: [second_order], properties: {method: {not: {enum: [saltelli, sobol_indices]}}}}
+    then:
+      description: "second_order is a saltelli setting: remove it, or use method: saltelli"
+      not: {required: [second_order]}
 properties:
   preset:
     description: "Name of the space (default: the file name without .yaml)."
@@ -53,9 +65,11 @@ properties:
         uniqueItems: true
     default: 10
   references:
-    description: "references.yaml (relative to this file): the published values for the anchor and the errors."
+    description: >
+      references.yaml, relative to this file (or absolute): the published values
+      for the anchor and the errors. Without it: references.yaml in the working directory.
     type: string
-    default: "references.yaml"
+    minLength: 1
   num_levels:
     description: "Morris only: number of grid levels of each trajectory."
     type: integer
@@ -66,7 +80,7 @@ properties:
     type: boolean
     default: false
   parameters:
-    description: "Config key -> fixed value, list of levels, or range {low, high, log, integer}."
+    description: "Config key -> fixed value, list of levels, or range {low, high, log, integer} (default: none, the packaged defaults' one point)."
     type: [object, "null"]
     propertyNames:
       enum: [grid_size, sampling_time, horizon, state_weight, input_weight, setpoint,
@@ -79,6 +93,7 @@ properties:
         - description: "Levels: the parameter takes one of these values."
           type: array
           minItems: 1
+          uniqueItems: true
           items:
             type: [number, string, boolean, "null"]
         - description: "A numeric range."
