@@ -1,9 +1,12 @@
 """The parameter space of the robustness study: which unstated parameters vary, and how.
 
-A space file (``config/sweep/*.yaml``, format in ``config/sweep.schema.yaml``)
-names a sampling ``method``, its size ``samples``, and for any config key a
-fixed value, a list of levels, or a range ``{low, high, log, integer}``. Every
-key left out keeps its packaged default (``src/coal/config/defaults.yaml``).
+A space file (``config/sweep/*.yaml``, or a user's own anywhere: its relative
+paths resolve from its folder) names a sampling ``method``, its size
+``samples``, and for any config key a fixed value, a list of levels, or a range
+``{low, high, log, integer}``. Every key left out keeps its packaged default
+(``src/coal/config/defaults.yaml``). Its format is the JSON Schema shipped with
+this package (:data:`SCHEMA_FILE`), which :func:`load_space` applies first;
+Python then checks only what the schema cannot state (see :func:`load_space`).
 
 Unit coordinates
 ----------------
@@ -551,6 +554,15 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
     ------
     SpaceError
         On the first offending key, naming it and what is allowed. Nothing is written.
+
+    Notes
+    -----
+    The schema checks the structure: the keys, their types and ranges, the
+    methods and modes, the form of each parameter. Python checks the rest: a
+    power of 2 for sobol and saltelli, the keys that mode anchored derives, the
+    references file on disk, each value against the experiment's schema (integer
+    keys, bounds, categories), finite range ends, ``low <= high``, a log range
+    above 0, and that every decoded point is a valid configuration.
 
     """
     path = Path(path)
