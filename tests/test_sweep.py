@@ -236,6 +236,30 @@ def test_merge_is_independent_of_the_chunking(tmp_path: Path) -> None:
     assert not (tmp_path / "bad.csv").exists()
 
 
+def test_the_study_cli_merges_chunks_as_the_module_does(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from coal.study.cli import main as study_cli
+
+    space = _space(tmp_path, {**SHORT, "coalition_lifetime": [2, 3]})
+    rows = run_sweep(load_space(space))
+    parts, times = [], []
+    for a in range(len(rows)):
+        parts.append(tmp_path / f"c{a}.csv")
+        times.append(tmp_path / f"c{a}.t.csv")
+        write_rows(rows[a : a + 1], parts[-1], times[-1])
+    out, t_out = tmp_path / "points.csv", tmp_path / "timings.csv"
+    args = ["merge", "--space", str(space), "--out", str(out), "--timings-out", str(t_out)]
+    assert study_cli([*args, "--timings", *map(str, times), "--chunks", *map(str, parts)]) == 0
+    merge_chunks(parts, tmp_path / "direct.csv", len(rows))
+    assert out.read_bytes() == (tmp_path / "direct.csv").read_bytes()
+    assert [r["point"] for r in _rows(t_out)] == ["0", "1"]
+    out.unlink()
+    assert study_cli([*args, "--chunks", str(parts[1])]) == 2  # point 0 is missing
+    err = capsys.readouterr().err
+    assert "coal merge: error:" in err and "missing [0]" in err and not out.exists()
+
+
 def test_sweep_cli_and_module_accept_the_same_options() -> None:
     import argparse
 
