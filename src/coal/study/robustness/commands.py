@@ -2,8 +2,8 @@
 
 Registered as subcommands of :mod:`coal.study.cli`, which the ``coal`` command
 loads through its ``coal.commands`` entry point (``coal sweep``, ``coal merge``);
-the rules ``sweep_chunk`` and ``sweep_merge`` run them. The logic is in :mod:`.sweep` and :mod:`.points`;
-exit status 0, or 2 on bad input.
+the rules ``sweep_chunk`` and ``sweep_merge`` run them. The logic is in
+:mod:`.sweep` and :mod:`.points`; exit status 0, or 2 on bad input.
 """
 
 from __future__ import annotations
