@@ -32,7 +32,7 @@ rule sweep_chunk:
         references=REFERENCES,
         # the dispatcher itself, and the closure of the command it runs (not the other
         # commands': a new figure or claim report must not rerun the sweep)
-        sources=[STUDY_CLI, *sources("coal.study.robustness.commands")],
+        sources=[STUDY_CLI, *sources("coal.cli", "coal.study.robustness.commands")],
     output:
         csv=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.csv",
         timings=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.timings.csv",
@@ -52,7 +52,7 @@ rule sweep_chunk:
         start=r"\d+",
         stop=r"\d+",
     shell:
-        "{params.python} -m coal.study.cli sweep --space {input.space:q} "
+        "{params.python} -m coal.cli sweep --space {input.space:q} "
         "--points {wildcards.start}:{wildcards.stop} --out {output.csv:q} "
         "--timings {output.timings:q} --no-progress > {log:q} 2>&1"
 
@@ -63,7 +63,7 @@ rule sweep_merge:
         space=SWEEP_SPACE,
         chunks=sweep_chunk_files("rows"),
         timings=sweep_chunk_files("timings"),
-        sources=[STUDY_CLI, *sources("coal.study.robustness.commands")],
+        sources=[STUDY_CLI, *sources("coal.cli", "coal.study.robustness.commands")],
     output:
         points=f"{SWEEP_DIR}/points.csv",
         # wall and CPU times differ on every run: a log, never a committed result
@@ -75,6 +75,6 @@ rule sweep_merge:
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
     shell:
-        "{params.python} -m coal.study.cli merge --space {input.space:q} "
+        "{params.python} -m coal.cli merge --space {input.space:q} "
         "--out {output.points:q} --timings-out {output.timings:q} "
         "--timings {input.timings:q} --chunks {input.chunks:q} > {log:q} 2>&1"

@@ -98,7 +98,7 @@ if _RB_INJECTS:
         """Inject the laptop preset's summary.md between the README's robustness markers."""
         input:
             summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
-            sources=sources("coal.study.cli"),
+            sources=sources("coal.cli", "coal.study.cli"),
         output:
             stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
         log:
@@ -109,7 +109,7 @@ if _RB_INJECTS:
             python=PY,
             readme="docs/guide/robustness.md",
         shell:
-            "{params.python} -m coal.study.cli readme --section robustness --table {input.summary:q} "
+            "{params.python} -m coal.cli readme --section robustness --table {input.summary:q} "
             "--readme {params.readme:q} --stamp {output.stamp:q} > {log:q} 2>&1"
 
 
