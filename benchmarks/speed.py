@@ -71,10 +71,19 @@ def baseline_tree(tmp: Path) -> Path:
 
 
 def measure(cmd: list[str], pythonpath: Path | None) -> dict[str, float]:
-    """Run ``cmd``; return its wall time, CPU time (user + sys) and peak RSS (MiB)."""
+    """Run ``cmd``; return its wall time, CPU time (user + sys) and peak RSS (MiB).
+
+    ``cmd`` is ``[python, "-m", module, ...]``; it runs under ``hwm.py``, which reads
+    the peak RSS in the child (VmHWM), free of the benchmark's own size.
+    """
     env = dict(os.environ)
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
+    fd, hwm_name = tempfile.mkstemp(suffix=".hwm")
+    os.close(fd)
+    hwm = Path(hwm_name)
+    assert cmd[1] == "-m"
+    cmd = [cmd[0], str(ROOT / "benchmarks" / "hwm.py"), str(hwm), *cmd[2:]]
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
@@ -85,11 +94,9 @@ def measure(cmd: list[str], pythonpath: Path | None) -> dict[str, float]:
     if proc.returncode != 0:
         err = proc.stderr.read().decode() if proc.stderr else ""
         raise RuntimeError(f"{' '.join(cmd)} failed: {err[-2000:]}")
-    return {
-        "wall_s": wall,
-        "cpu_s": usage.ru_utime + usage.ru_stime,
-        "peak_rss_mib": usage.ru_maxrss / 1024.0,
-    }
+    peak = float(hwm.read_text()) / 1024.0
+    hwm.unlink()
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_mib": peak}
 
 
 def old_vs_new(cmd: list[str], old: Path, repeats: int) -> dict[str, Any]:
@@ -243,7 +250,8 @@ def per_solve(config: Any, sizes: list[int], max_states: int) -> list[dict[str, 
 # -- scaling -----------------------------------------------------------------------------------
 
 _SCALING_CHILD = """
-import json, resource, sys, time
+import json, sys, time
+from pathlib import Path
 import coal
 from coal.config import load_config
 G, steps, scheme, cost = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
@@ -252,7 +260,8 @@ t0 = time.process_time()
 r = coal.simulate(c, scheme, None if cost == "-" else cost)
 cpu = time.process_time() - t0
 print(json.dumps({"cpu_s": cpu, "qp_solves": r.solver["qp_solves"],
-                  "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_rss_mib": int([l.split()[1] for l in Path("/proc/self/status").read_text()
+                                       .splitlines() if l.startswith("VmHWM:")][0]) / 1024}))
 """
 
 SCALING_RUNS = [("cen", "-"), ("dec", "-"), ("coo", "b")]

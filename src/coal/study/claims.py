@@ -192,11 +192,25 @@ def _concordance(x: NDArray[np.float64], y: NDArray[np.float64], eta: float) -> 
     return float((sx * w)[upper].sum() / n) if n else 0.0
 
 
+def _rankdata(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """1-based ranks, ties at their average rank: ``scipy.stats.rankdata``'s default.
+
+    Written out because importing ``scipy.stats`` costs about 0.9 s of CPU in every
+    sweep process (issue 16).
+    """
+    a = np.asarray(a, dtype=float)
+    order = np.argsort(a, kind="mergesort")
+    s = a[order]
+    starts = np.flatnonzero(np.r_[True, s[1:] != s[:-1]])
+    ends = np.r_[starts[1:], a.size]
+    ranks = np.empty(a.size)
+    ranks[order] = np.repeat((starts + ends + 1) / 2.0, ends - starts)
+    return ranks
+
+
 def _spearman(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     """Spearman rank correlation (average ranks for ties); 0 if either side is constant."""
-    from scipy.stats import rankdata
-
-    ra, rb = rankdata(a), rankdata(b)
+    ra, rb = _rankdata(a), _rankdata(b)
     if np.ptp(ra) == 0 or np.ptp(rb) == 0:
         return 0.0
     return float(np.corrcoef(ra, rb)[0, 1])
