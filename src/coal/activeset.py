@@ -47,8 +47,10 @@ WorkingSet = NDArray[np.int32]
 #: DAQP settings. At the default primal_tol 1e-6 DAQP violates bounds by up to 7e-7.
 DAQP_SETTINGS: dict[str, float] = {"primal_tol": 1e-9}
 
-#: QPs with at most this many variables keep dense maps for the certificate (as the polish).
-DENSE_VARIABLES = 128
+#: QPs with at most this many variables keep dense maps for the certificate, as the
+#: polish does (numpy products beat scipy.sparse ones there; beyond, the dense ``A`` and
+#: ``A'`` alone would cost a few hundred KB per compiled player).
+DENSE_VARIABLES = 64
 
 #: Active-set passes of the exact finish (:meth:`ActiveSetSolver._exact`) before giving up.
 _MAX_EXACT_PASSES = 8

@@ -23,6 +23,7 @@ cache: the second one then never builds it.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Hashable, Mapping, MutableMapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -137,6 +138,11 @@ def clarabel_settings(overrides: Mapping[str, Any] | None = None) -> clarabel.De
     return settings
 
 
+#: Live Clarabel solvers per process (see :attr:`CompiledQP.solver`): 32 x 3-5 MB.
+CLARABEL_SOLVERS = 32
+_LIVE_SOLVERS: OrderedDict[int, CompiledQP] = OrderedDict()
+
+
 class CompiledQP:
     """What one QP build yields, shareable by players with identical QPs.
 
@@ -179,10 +185,21 @@ class CompiledQP:
 
     @property
     def solver(self) -> Any:
-        """The persistent Clarabel solver (set up on first use); each solve updates its ``b``."""
+        """The persistent Clarabel solver (set up on first use); each solve updates its ``b``.
+
+        At most :data:`CLARABEL_SOLVERS` solvers live at once in a process (least
+        recently used released first, set up again on their next use): one costs
+        3-5 MB, and a sweep's bank holds hundreds of players. A solve does not depend
+        on whether its solver is new (Clarabel starts every solve afresh).
+        """
         if self._solver is None:
             qp = self.qp
             self._solver = clarabel.DefaultSolver(qp.P, qp.c, qp.A, qp.b0, qp.cones, self._settings)
+        _LIVE_SOLVERS[id(self)] = self
+        _LIVE_SOLVERS.move_to_end(id(self))
+        while len(_LIVE_SOLVERS) > CLARABEL_SOLVERS:
+            _, old = _LIVE_SOLVERS.popitem(last=False)
+            old._solver = None
         return self._solver
 
 

@@ -153,6 +153,7 @@ class _WorkingSet:
             shape=(nF + nG,) * 2,
         )
         self.M: FloatArray | None = None
+        self.nbytes = 0  # what the cache holds for this working set
         self.verified = False
         self.solve: Any
         if nF + nG <= DENSE_KKT:
@@ -168,14 +169,17 @@ class _WorkingSet:
                 raise _Degenerate("ill-conditioned working set")
             self.verified = True
             self.solve = Kinv.__matmul__
+            self.nbytes = Kinv.nbytes
             # Decided by size alone, so a working set always gives the same bits.
             if max(n, rows) <= OPERATOR_SIZE:
                 self._operator(Kinv)
         else:
             try:
-                self.solve = spla.splu(K.tocsc()).solve
+                lu = spla.splu(K.tocsc())
             except RuntimeError as exc:  # exactly singular: this working set is degenerate
                 raise _Degenerate("singular working set") from exc
+            self.solve = lu.solve
+            self.nbytes = 12 * int(lu.nnz) + 16 * K.shape[0]  # factors' values and indices
 
     def _operator(self, Kinv: FloatArray) -> None:
         """Store ``[z; y] = M b + m0``, the same computation as :meth:`__call__`, unrolled."""
@@ -195,6 +199,7 @@ class _WorkingSet:
             self.fix_coef
         )
         self.M, self.m0 = np.vstack([Z, Y]), np.concatenate([z0, y0])
+        self.nbytes += self.M.nbytes + self.m0.nbytes
 
     def __call__(self, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Primal point, multipliers of every row and slacks ``b - A z``."""
@@ -250,7 +255,10 @@ class ActiveSetPolisher:
 
     Each working set's KKT system is reduced and factorised once (see
     :class:`_WorkingSet`) and kept in a small LRU cache: a player in closed loop
-    meets the same active sets again and again.
+    meets the same active sets again and again. The cache holds at most
+    ``cache_size`` working sets and ``cache_bytes`` of factors (at least one): a large
+    player's sparse factors cost up to a megabyte each, and a sweep keeps hundreds
+    of players (issue 16). What the cache holds never changes a bit of a point.
 
     Attributes
     ----------
@@ -259,8 +267,11 @@ class ActiveSetPolisher:
 
     """
 
-    def __init__(self, qp: QPData, max_iter: int = 8, cache_size: int = 64) -> None:
+    def __init__(
+        self, qp: QPData, max_iter: int = 8, cache_size: int = 64, cache_bytes: int = 512 * 1024
+    ) -> None:
         self.qp, self.max_iter, self.cache_size = qp, max_iter, cache_size
+        self.cache_bytes, self._bytes = cache_bytes, 0
         self.n, self.n_eq, self.rows = qp.c.size, qp.n_zero, qp.b0.size
         P = sp.coo_matrix(qp.P + sp.triu(qp.P, k=1).T)
         A = sp.csr_matrix(qp.A)
@@ -339,8 +350,12 @@ class ActiveSetPolisher:
         except _Degenerate:
             ws = None
         self._sets[key] = ws
-        if len(self._sets) > self.cache_size:
-            self._sets.popitem(last=False)
+        self._bytes += ws.nbytes if ws is not None else 0
+        while len(self._sets) > 1 and (
+            len(self._sets) > self.cache_size or self._bytes > self.cache_bytes
+        ):
+            _, old = self._sets.popitem(last=False)
+            self._bytes -= old.nbytes if old is not None else 0
         return ws
 
 
