@@ -300,6 +300,7 @@ def scaling(grids: list[int], steps: dict[int, int]) -> dict[str, Any]:
 
 def plot(sc: dict[str, Any], path: Path) -> None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -316,6 +317,10 @@ def plot(sc: dict[str, Any], path: Path) -> None:
             label=f"{run}" + (f" (slope {e:.2f})" if e is not None else ""),
         )
         bx.semilogx(n, [r["peak_rss_mib"] for r in sel], "o-", label=run)
+    nodes = sorted({r["nodes"] for r in sc["rows"]})
+    for axis in (ax, bx):
+        axis.set_xticks(nodes, [str(n) for n in nodes])
+        axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("nodes")
     ax.set_ylabel("CPU per step (s)")
     ax.legend(fontsize=8)

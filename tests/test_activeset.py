@@ -176,3 +176,24 @@ def test_blocked_matmul_is_the_product() -> None:
     rng = np.random.default_rng(0)
     L, R = rng.normal(size=(150, 70)), rng.normal(size=(70, 130))
     np.testing.assert_allclose(blocked_matmul(L, R), L @ R, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("scheme", "cost"), [("cen", None), ("dec", None), ("coo", "a"), ("coo", "b"), ("cir", "b")]
+)
+def test_the_papers_experiment_makes_the_same_decisions_on_both_routes(
+    paper_config: Config, scheme: str, cost: str | None
+) -> None:
+    """Issue 16: every bargaining decision as on the reference route, costs to 1e-9 relative.
+
+    The reference route is the one before issue 16: cvxpy's compiled QP, Clarabel, polish.
+    """
+    ref_config = paper_config.replace(qp_backend="cvxpy")
+    ref_bank = ControllerBank(network_from_config(ref_config), ref_config, active_set=False)
+    ref = simulate(ref_config, scheme, cost, bank=ref_bank)
+    new = simulate(paper_config, scheme, cost)
+    decisions = [(e.step, e.p1, e.p2, e.merged) for e in new.events]
+    assert decisions == [(e.step, e.p1, e.p2, e.merged) for e in ref.events]
+    assert new.accumulated_cost == pytest.approx(ref.accumulated_cost, rel=1e-9)
+    for a, b in zip(new.events, ref.events, strict=True):
+        assert a.J12 == pytest.approx(b.J12, rel=1e-9)
