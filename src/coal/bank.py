@@ -57,10 +57,10 @@ class ControllerBank:
 
     #: Default bound on the players and compiled QPs kept. A compiled player costs at
     #: most about 1 MB (``coal.mpc.MAX_PLAYER_BYTES``; most of the 4 x 4 grid's cost
-    #: 0.1-0.5 MB), so a full bank stays within about 250 MB. A random-pairing sweep
-    #: point meets about 135-275 distinct players (issue 16): 64 evicted and rebuilt
-    #: players all the time, measured 2x slower; 256 keeps nearly all of them.
-    MAX_PLAYERS = 256
+    #: 0.1-0.5 MB). A random-pairing sweep point meets 135-275 distinct players; with 64
+    #: kept, the laptop sweep's first chunk peaked at 469 MB instead of 913 MB (256 kept),
+    #: for 4 % more CPU (rebuilt players; see ``coal.mpc.CLARABEL_SOLVERS``).
+    MAX_PLAYERS = 64
 
     #: Config keys that change the plant or a player's QP; the rest only drive the loop.
     MPC_KEYS = (

@@ -138,8 +138,10 @@ def clarabel_settings(overrides: Mapping[str, Any] | None = None) -> clarabel.De
     return settings
 
 
-#: Live Clarabel solvers per process (see :attr:`CompiledQP.solver`): 32 x 3-5 MB.
-CLARABEL_SOLVERS = 32
+#: Live Clarabel solvers per process (see :attr:`CompiledQP.solver`): 4 x 3-5 MB. Measured
+#: on the laptop sweep's first chunk (10 points): 32 live solvers and 512 KiB polish caches
+#: peaked at 913 MB, 4 and 64 KiB (with a bank of 64 players) at 469 MB, CPU within 4 %.
+CLARABEL_SOLVERS = 4
 _LIVE_SOLVERS: OrderedDict[int, CompiledQP] = OrderedDict()
 
 

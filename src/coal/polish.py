@@ -257,8 +257,8 @@ class ActiveSetPolisher:
     :class:`_WorkingSet`) and kept in a small LRU cache: a player in closed loop
     meets the same active sets again and again. The cache holds at most
     ``cache_size`` working sets and ``cache_bytes`` of factors (at least one): a large
-    player's sparse factors cost up to a megabyte each, and a sweep keeps hundreds
-    of players (issue 16). What the cache holds never changes a bit of a point.
+    player's sparse factors cost up to a megabyte each, and a sweep keeps dozens of
+    players (issue 16). What the cache holds never changes a bit of a point.
 
     Attributes
     ----------
@@ -268,7 +268,7 @@ class ActiveSetPolisher:
     """
 
     def __init__(
-        self, qp: QPData, max_iter: int = 8, cache_size: int = 64, cache_bytes: int = 512 * 1024
+        self, qp: QPData, max_iter: int = 8, cache_size: int = 64, cache_bytes: int = 64 * 1024
     ) -> None:
         self.qp, self.max_iter, self.cache_size = qp, max_iter, cache_size
         self.cache_bytes, self._bytes = cache_bytes, 0
