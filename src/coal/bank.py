@@ -55,9 +55,11 @@ class ControllerBank:
 
     """
 
-    #: Default bound on the players and compiled QPs kept (see ``benchmarks/``: a
-    #: compiled player of the 4 x 4 grid costs well under 1 MB, so a bank stays within
-    #: tens of MB; the players of one step and its bargaining round always fit).
+    #: Default bound on the players and compiled QPs kept. A compiled player costs at
+    #: most about 1 MB (``coal.mpc.MAX_PLAYER_BYTES``; most of the 4 x 4 grid's cost
+    #: 0.1-0.5 MB). A random-pairing sweep point meets 135-275 distinct players; with 64
+    #: kept, the laptop sweep's first chunk peaked at 469 MB instead of 913 MB (256 kept),
+    #: for 4 % more CPU (rebuilt players; see ``coal.mpc.CLARABEL_SOLVERS``).
     MAX_PLAYERS = 64
 
     #: Config keys that change the plant or a player's QP; the rest only drive the loop.
