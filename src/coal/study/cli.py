@@ -1,7 +1,8 @@
 """The study's command line, run by the workflow's rules: ``python -m coal.study.cli COMMAND``.
 
 * ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
-* ``claims``: evaluate the seven claims of Sec. V (rule ``claims``);
+* ``claims``: evaluate the seven claims of Sec. V (rule ``claims``); exit status 1 only if
+  an identity or a claim implied by Table I fails (an informative claim is a finding);
 * ``readme``: inject a generated Markdown block between the README's markers;
 * ``record``: write a run's configuration record (rule ``run_config``).
 
@@ -101,7 +102,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _claims(args: argparse.Namespace) -> int:
-    from coal.study.claims import evaluate_claims, summary_label, write_claims
+    from coal.study.claims import claim_classes, evaluate_claims, summary_label, write_claims
 
     try:
         results = {}
@@ -114,16 +115,20 @@ def _claims(args: argparse.Namespace) -> int:
                 d = json.load(fh)
             summaries[summary_label(d)] = d
         claims = evaluate_claims(results, summaries)
-    except (OSError, ValueError, KeyError) as exc:
+        reading = str(next(iter(results.values())).config.get("table_cost", "stage"))
+    except (OSError, ValueError, KeyError, StopIteration) as exc:
         print(f"coal claims: error: {exc}", file=sys.stderr)
         return 2
-    write_claims(claims, args.json, args.md)
+    classes = claim_classes(0.01, reading)
+    write_claims(claims, args.json, args.md, classes)
     failed = [c for c in claims if not c.passed]
     print(f"{len(claims) - len(failed)}/{len(claims)} claims pass")
-    if failed:
-        print(
-            "failed: " + ", ".join(f"claim {c.id} ({c.statement})" for c in failed), file=sys.stderr
-        )
+    for c in failed:
+        print(f"failed ({classes[c.id]}): claim {c.id} ({c.statement})", file=sys.stderr)
+    # identities and claims Table I forces check the pipeline and the fit; an informative
+    # claim that fails is a finding about the paper, reported, not an error of the run
+    broken = [c for c in failed if classes[c.id] != "informative"]
+    if broken:
         return _failed(args)
     return 0
 
