@@ -21,6 +21,8 @@ matplotlib.use("agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from coal.study.identification.lattice import value_order
+
 __all__ = ["CHOICE_AXES", "islands", "specification_curve"]
 
 CHOICE_AXES: tuple[str, ...] = (
