@@ -5,6 +5,7 @@
 #   snakemake -j2 --config horizon=12     # an experiment: writes experiments/<hash>/ only
 #   snakemake -j2 --config horizon=12 experiment=h12   # ... named: experiments/h12/
 #   snakemake -j1 calibration             # the calibration notebook (not in the default target)
+#   snakemake -j2 identify                # the identification census, laptop preset (--config preset=full)
 #
 # Experiment parameters: src/coal/config/defaults.yaml (shared with `coal run`);
 # workflow settings: config/workflow.yaml. Both are validated before any job runs.
@@ -27,6 +28,7 @@ include: "workflow/rules/check.smk"
 include: "workflow/rules/tutorial.smk"
 include: "workflow/rules/robustness.smk"
 include: "workflow/rules/robustness_analysis.smk"
+include: "workflow/rules/identification.smk"
 
 
 rule all:

@@ -6,7 +6,7 @@ description: >
   refused before any job runs.
 type: object
 additionalProperties: false
-required: [pairing_seeds, n_snapshots, calibration_quick, sweep, sweep_chunk_size, experiment, strict]
+required: [pairing_seeds, n_snapshots, calibration_quick, sweep, sweep_chunk_size, preset, experiment, strict]
 properties:
   pairing_seeds:
     description: "Random-pairing seeds behind the COO/CIR means of Table I when pairing is random (at least one, no repeats)."
@@ -37,6 +37,11 @@ properties:
     type: integer
     minimum: 1
     default: 10
+  preset:
+    description: "Preset of the identification census (target `identify`): the lattice file config/identification/<preset>.yaml (tiny, laptop, full)."
+    type: string
+    pattern: "^[A-Za-z0-9_-]+$"
+    default: laptop
   experiment:
     description: "Name of an experiment: its outputs go to experiments/<name>/, never to the reference results/ and figures/. null: the reference if every value is the default, else experiments/<hash of the configuration>/."
     type: [string, "null"]

@@ -30,6 +30,9 @@ sweep: laptop
 # little, and the 2 cores stay balanced.
 sweep_chunk_size: 10
 
+# The identification census (`snakemake -j2 identify`): config/identification/<preset>.yaml.
+preset: laptop
+
 # Name the experiment directory experiments/<experiment>/ (null: a hash of the
 # configuration, or the reference when nothing differs). Not part of the configuration.
 experiment: null

@@ -3,7 +3,8 @@
 * ``check``: compare the reproduced Table I with ``references.yaml`` (rule ``check``);
 * ``claims``: evaluate the seven claims of Sec. V (rule ``claims``); exit status 1 only if
   an identity or a claim implied by Table I fails (an informative claim is a finding);
-* ``readme``: inject a generated Markdown block between the README's markers;
+* ``readme``: inject a generated Markdown block between the README's markers (``--section
+  identification``: the census's summary.md, also into docs/guide/identification.md);
 * ``record``: write a run's configuration record (rule ``run_config``).
 
 The library modules (:mod:`~coal.study.check`, :mod:`~coal.study.claims`,
@@ -48,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     readme.add_argument("--stamp", required=True, help="file that receives the injected block")
     readme.add_argument(
         "--section",
-        choices=("table1", "robustness"),
+        choices=("table1", "robustness", "identification"),
         default="table1",
         help="which generated README section: its markers",
     )
@@ -142,9 +143,17 @@ def _failed(args: argparse.Namespace) -> int:
 
 
 def _readme(args: argparse.Namespace) -> int:
-    from coal.study import robustness, tables
+    from types import ModuleType
 
-    module = tables if args.section == "table1" else robustness
+    from coal.study import tables
+
+    module: ModuleType
+    if args.section == "table1":
+        module = tables
+    elif args.section == "identification":
+        from coal.study.identification import report as module
+    else:
+        from coal.study import robustness as module
     block = Path(args.table).read_text()
     readme = Path(args.readme)
     try:
