@@ -54,8 +54,12 @@ test-slurm: $(READY)
 		tests/slurm/cluster.sh run $(BIN)/python -m pytest tests/slurm
 	cat $(SLURM_REPORT)
 
+# Reports go to benchmarks/results/latest/ and benchmarks/results/speed/ (git-ignored:
+# timings differ on every run, so the tree stays clean); the committed files beside them
+# are measurement snapshots (benchmarks/results/README.md).
 bench: $(READY)
-	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/run.py --out benchmarks/results/latest --figures benchmarks/results/latest
+	$(BIN)/python benchmarks/speed.py --out benchmarks/results/speed
 
 # One page with every figure, table, check and rendered notebook of the last run,
 # each with its caption (workflow/report/); run the workflow first. It is built
@@ -71,10 +75,11 @@ report: $(READY)
 	$(BIN)/snakemake --report $(REPORT) $(if $(REPORT_CONFIG),--config $(REPORT_CONFIG)) \
 		-- $(REPORT_TARGETS)
 
-# The API reference from the numpydoc docstrings; any Sphinx warning fails the build.
+# The user guide (MyST pages in docs/guide/, the tutorial from its committed outputs)
+# and the API reference from the numpydoc docstrings; any Sphinx warning fails the build.
 docs: $(READY)
 	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
-	@echo "API reference: docs/_build/html/index.html"
+	@echo "User guide and API reference: docs/_build/html/index.html"
 
 lint: $(READY)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts

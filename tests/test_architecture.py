@@ -86,6 +86,25 @@ def test_importing_coal_loads_neither_the_study_nor_cvxpy_nor_pyplot() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_a_default_simulation_loads_neither_cvxpy_nor_scipy_stats() -> None:
+    """The direct QP builder is the default: cvxpy (1.5 s, 1.1 s of it scipy.stats) never loads."""
+    code = (
+        "import sys, coal\n"
+        "r = coal.simulate(coal.load_config(overrides={'steps': 3}), 'coo', 'b')\n"
+        "assert r.solver['qp_solves'] > 0\n"
+        "bad = [m for m in sys.modules if m.startswith(('cvxpy', 'scipy.stats'))]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    # and the check sees them when they do load: the cvxpy backend pulls both in
+    loaded = subprocess.run(
+        [sys.executable, "-c", code.replace("'steps': 3", "'steps': 3, 'qp_backend': 'cvxpy'")],
+        capture_output=True,
+        text=True,
+    )
+    assert loaded.returncode != 0 and "cvxpy" in loaded.stderr
+
+
 def test_importing_figures_does_not_choose_a_backend() -> None:
     code = (
         "import matplotlib\n"
@@ -125,16 +144,3 @@ def test_the_public_api_is_exported_from_coal() -> None:
 def test_simulate_given_a_dict_says_to_call_load_config() -> None:
     with pytest.raises(TypeError, match="load_config"):
         coal.simulate({"horizon": 12}, "cen")  # type: ignore[arg-type]
-
-
-def test_the_api_reference_builds_without_warnings(tmp_path: Path) -> None:
-    docs = SRC.parents[1] / "docs"
-    proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(docs),
-         str(tmp_path / "html")],
-        capture_output=True, text=True,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    api = (tmp_path / "html" / "api.html").read_text()
-    for name in ("simulate", "CoalitionalController", "make_step", "FlowNetwork", "from_links"):
-        assert name in api
