@@ -302,3 +302,26 @@ def test_holm_and_fisher_splits() -> None:
     t = splits(rows, [6])
     assert t and all(x["p_holm"] < 1e-4 for x in t)
     assert {x["parameter"] for x in t} == {"pairing"}
+
+
+def test_readme_section_identification(tmp_path: Path) -> None:
+    from coal.study.cli import main as study_cli
+    from coal.study.identification.report import README_END, README_START
+
+    doc = tmp_path / "page.md"
+    doc.write_text(f"# x\n\n{README_START}\nold\n{README_END}\n")
+    block = tmp_path / "summary.md"
+    block.write_text("**Census `tiny`**: 2 cells\n")
+    args = [
+        "readme",
+        "--section",
+        "identification",
+        "--table",
+        str(block),
+        "--readme",
+        str(doc),
+        "--stamp",
+        str(tmp_path / "stamp.md"),
+    ]
+    assert study_cli(args) == 0
+    assert "**Census `tiny`**: 2 cells" in doc.read_text() and "old" not in doc.read_text()

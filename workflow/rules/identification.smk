@@ -18,7 +18,13 @@ import yaml as _ident_yaml
 
 IDENT_DIR = "results/identification/{preset}"
 IDENT_PRESET = "config/identification/{preset}.yaml"
-IDENT_SOURCES = sources("coal.study.identification.cli", "coal.study.identification.census")
+# A chunk's code is the census and the command line; the summary's is the command line's
+# whole closure (verdicts, figures, report): changing a figure never reruns a chunk.
+IDENT_CHUNK_SOURCES = [
+    *sources("coal.study.identification.census"),
+    str(PKG / "study" / "identification" / "cli.py"),
+]
+IDENT_SOURCES = sources("coal.study.identification.cli")
 _IDENT_WC = {"preset": r"[A-Za-z0-9_-]+", "a": r"\d+", "b": r"\d+", "i": r"\d+", "n": r"\d+"}
 
 
@@ -63,7 +69,7 @@ rule identification_stage1:
     input:
         preset=IDENT_PRESET,
         references=REFERENCES,
-        sources=IDENT_SOURCES,
+        sources=IDENT_CHUNK_SOURCES,
     output:
         csv=f"{IDENT_DIR}/chunks/stage1/{{a}}-{{b}}.csv",
         anchors=f"{IDENT_DIR}/chunks/stage1/{{a}}-{{b}}.anchors.csv",
@@ -88,7 +94,7 @@ rule identification_stage1_merge:
     """Every stage-1 chunk's rows, sorted by cell."""
     input:
         chunks=ident_stage1_chunks,
-        sources=IDENT_SOURCES,
+        sources=IDENT_CHUNK_SOURCES,
     output:
         csv=f"{IDENT_DIR}/stage1.csv",
     log:
@@ -107,7 +113,7 @@ rule identification_stage2:
     input:
         preset=IDENT_PRESET,
         stage1=f"{IDENT_DIR}/stage1.csv",
-        sources=IDENT_SOURCES,
+        sources=IDENT_CHUNK_SOURCES,
     output:
         csv=f"{IDENT_DIR}/chunks/stage2/{{i}}-of-{{n}}.csv",
         anchors=f"{IDENT_DIR}/chunks/stage2/{{i}}-of-{{n}}.anchors.csv",

@@ -120,7 +120,11 @@ def islands(rows: Sequence[Mapping[str, Any]], tol: float, path: str | Path, tit
         ax.set_axis_off()
     if im is not None:
         fig.colorbar(
-            im, ax=axes, shrink=0.6, label="best max |error| over T, R, bounds, table_cost (%)"
+            im, ax=axes, shrink=0.6, label="best max |error| (%)"
         )
-    fig.suptitle(title + f" (red star: within {100 * tol:g} %)", fontsize=9)
+    fig.suptitle(
+        title + f": best max |error| over T, R, input_max and table_cost (red star: within "
+        f"{100 * tol:g} %)",
+        fontsize=9,
+    )
     _save(fig, path)
