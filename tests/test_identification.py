@@ -41,7 +41,8 @@ def test_presets_load_and_lie_inside_the_bounds(name: str) -> None:
     p = load_preset(REPO / f"config/identification/{name}.yaml")
     for k, values in p.axes.items():
         assert all(BOUNDS[k].allows(v) for v in values), k
-    assert p.stage1() == sorted(set(p.stage1()), key=lambda c: p.stage1().index(c))
+    cells = p.stage1()
+    assert len(set(cells)) == len(cells) == math.prod(len(v) for v in p.axes.values())
 
 
 def test_preset_errors_name_key_and_value(tmp_path: Path) -> None:
@@ -252,6 +253,7 @@ def test_a_killed_chunk_leaves_no_output_and_resumes(tmp_path: Path) -> None:
     proc.stdout.readline()  # the first plant is done: killed mid-chunk
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
