@@ -11,7 +11,8 @@
 # `stage2_parts` jobs share its plants round robin. A chunk's first output is written
 # last and atomically, so a killed job leaves nothing that looks finished; a rerun
 # resumes with the missing chunks. The merged files sort their rows by cell, so they are
-# byte-identical whatever the chunk size, -j or interruptions. Timings and logs are not
+# byte-identical whatever the chunk size, -j or interruptions. Run snakemake itself under
+# `nice` on a shared machine (the jobs inherit it). Timings and logs are not
 # results (.gitignore).
 
 import yaml as _ident_yaml
@@ -85,7 +86,7 @@ rule identification_stage1:
     wildcard_constraints:
         **_IDENT_WC,
     shell:
-        "nice {params.python} -m coal.study.identification.cli chunk --preset {input.preset:q} "
+        "{params.python} -m coal.study.identification.cli chunk --preset {input.preset:q} "
         "--stage 1 --plants {wildcards.a}:{wildcards.b} --out {output.csv:q} "
         "--anchors {output.anchors:q} --timings {output.timings:q} > {log:q} 2>&1"
 
@@ -128,7 +129,7 @@ rule identification_stage2:
     wildcard_constraints:
         **_IDENT_WC,
     shell:
-        "nice {params.python} -m coal.study.identification.cli chunk --preset {input.preset:q} "
+        "{params.python} -m coal.study.identification.cli chunk --preset {input.preset:q} "
         "--stage 2 --stage1 {input.stage1:q} --part {wildcards.i}/{wildcards.n} "
         "--out {output.csv:q} --anchors {output.anchors:q} --timings {output.timings:q} "
         "> {log:q} 2>&1"
