@@ -75,7 +75,7 @@ ANCHOR_COLUMNS: tuple[str, ...] = (
     "runs",
 )
 _INT = {"steps", "horizon", "bargaining_period", "coalition_lifetime", "seeds", "runs", "stage"}
-_STR = {"pairing", "standing_chi", "table_cost", "status"}
+_STR = {"pairing", "standing_chi", "table_cost", "status", "plant"}
 _BOOL = {"printed"}
 
 

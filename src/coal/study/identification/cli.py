@@ -32,6 +32,8 @@ def _parser() -> argparse.ArgumentParser:
     plan = sub.add_parser("plan", help="plants, chunks and projected cost of a preset")
     plan.add_argument("--preset", required=True)
     plan.add_argument("--cpu-s-per-run", type=float, default=0.45)
+    plan.add_argument("--timings", help="a census's timings.csv: the CPU-s per run measured")
+    plan.add_argument("--jobs", type=int, default=100, help="parallel jobs (wall projection)")
     ch = sub.add_parser("chunk", help="evaluate some plants of a stage")
     ch.add_argument("--preset", required=True)
     ch.add_argument("--stage", type=int, choices=(1, 2), required=True)
@@ -78,6 +80,7 @@ def _range(text: str, key: str) -> tuple[int, int]:
 
 
 def _plan(args: argparse.Namespace) -> int:
+    from coal.study.identification.cells import read_rows
     from coal.study.identification.lattice import load_preset
 
     p = load_preset(args.preset)
@@ -85,13 +88,19 @@ def _plan(args: argparse.Namespace) -> int:
     plants = p.plants(cells)
     random = sum(1 for c in cells if c.pairing == "random")
     runs = 2 * (len(cells) - random) + 2 * p.seeds[0] * random + 20 * len(plants)
+    per_run = args.cpu_s_per_run
+    if args.timings:
+        t = read_rows(args.timings, TIMING_COLUMNS)
+        n, cpu = sum(r["runs"] for r in t), sum(r["cpu_s"] for r in t)
+        per_run = cpu / max(n, 1)
+        print(f"measured: {n} runs in {cpu:.0f} CPU-s ({per_run:.3f} CPU-s a run)")
+    chunks = -(-len(plants) // p.chunk_size)
+    hours = runs * per_run / 3600
+    print(f"preset {p.name}: {len(cells)} stage-1 cells, {len(plants)} plants")
+    print(f"jobs: {chunks} stage-1 chunks of {p.chunk_size} plants, {p.stage2_parts} stage-2 parts")
     print(
-        f"preset {p.name}: {len(cells)} stage-1 cells, {len(plants)} plants, "
-        f"{-(-len(plants) // p.chunk_size)} chunks of {p.chunk_size} plants"
-    )
-    print(
-        f"at most {runs} runs before pruning and seed extension: "
-        f"~{runs * args.cpu_s_per_run / 3600:.2f} CPU-hours at {args.cpu_s_per_run} CPU-s a run"
+        f"stage 1: at most {runs} runs before pruning, ~{hours:.2f} CPU-hours; on {args.jobs} "
+        f"parallel jobs ~{hours * 60 / min(args.jobs, chunks):.0f} min wall (stage 2 after it)"
     )
     return 0
 
