@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import coal.cli
 from coal.cli import COMMAND_GROUP, main
 
 PY = sys.executable
@@ -125,7 +127,12 @@ def test_the_study_commands_come_from_the_entry_point_group() -> None:
     from importlib.metadata import entry_points
 
     names = {ep.name for ep in entry_points(group=COMMAND_GROUP)}
-    assert {"seeds", "study", "sweep"} <= names, "reinstall coal (make setup) to register them"
+    assert {"seeds", "study"} <= names, "reinstall coal (make setup) to register them"
+    # the study's group brings the robustness sweep's commands with it
+    commands = next(
+        a for a in coal.cli._parser()._actions if isinstance(a, argparse._SubParsersAction)
+    )
+    assert {"sweep", "merge", "check", "claims", "readme"} <= set(commands.choices)
 
 
 def test_study_command_through_coal_equals_the_old_spelling(tmp_path: Path) -> None:
