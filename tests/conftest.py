@@ -115,8 +115,8 @@ def rng() -> np.random.Generator:
 
 # ---------------------------------------------------------------- child processes
 
-#: Process groups started by :func:`spawn` and not yet ended (their leaders' pids).
-_GROUPS: set[int] = set()
+#: Process groups started by :func:`spawn` and not yet ended, by their leaders' pids.
+_GROUPS: dict[int, subprocess.Popen[Any]] = {}
 _CHILD_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _handlers_installed = False
 
@@ -161,12 +161,17 @@ def end_group(pgid: int, grace: float = 5.0) -> None:
             break
         if _wait_empty(pgid, wait):
             break
-    _GROUPS.discard(pgid)
+    _GROUPS.pop(pgid, None)
 
 
 def _end_all() -> None:
-    for pgid in sorted(_GROUPS):
-        end_group(pgid)
+    # Only groups whose leader we have not reaped: an unreaped leader (running or a
+    # zombie) holds its pid, so the group id cannot have been reused by another
+    # session's processes; a reaped one's id may have been, and is left alone.
+    for pgid, proc in sorted(_GROUPS.items()):
+        if proc.returncode is None:
+            end_group(pgid)
+    _GROUPS.clear()
 
 
 def _on_fatal_signal(signum: int, _frame: FrameType | None) -> None:
@@ -195,7 +200,7 @@ def spawn(argv: Sequence[str], **kwargs: Any) -> subprocess.Popen[Any]:
     """
     _install_handlers()
     proc = subprocess.Popen(list(argv), start_new_session=True, preexec_fn=_child_setup, **kwargs)
-    _GROUPS.add(proc.pid)
+    _GROUPS[proc.pid] = proc
     return proc
 
 
