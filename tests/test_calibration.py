@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from coal.config import load_config
+from coal.config import Config, load_config
 from coal.simulate import simulate
 from coal.study import calibration as cal
 
@@ -79,7 +79,7 @@ def test_closed_forms_predict_the_simulation() -> None:
     assert dec == pytest.approx(cal.dec_estimate(998.4, c.steps), rel=3e-3)
 
 
-def _small_base():
+def _small_base() -> Config:
     return load_config(
         overrides={
             "grid_size": 2,

@@ -119,9 +119,7 @@ def islands(rows: Sequence[Mapping[str, Any]], tol: float, path: str | Path, tit
     for ax in axes.ravel()[len(panels) :]:
         ax.set_axis_off()
     if im is not None:
-        fig.colorbar(
-            im, ax=axes, shrink=0.6, label="best max |error| (%)"
-        )
+        fig.colorbar(im, ax=axes, shrink=0.6, label="best max |error| (%)")
     fig.suptitle(
         title + f": best max |error| over T, R, input_max and table_cost (red star: within "
         f"{100 * tol:g} %)",
