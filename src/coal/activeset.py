@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coal.polish import EXACT_TOL, POLISH_TOL, kkt_violation
+from coal.polish import EXACT_TOL, POLISH_TOL, kkt_margin
 from coal.qp import QPData
 
 __all__ = ["DAQP_SETTINGS", "ActiveSetSolver", "WorkingSet", "blocked_matmul", "condensable"]
@@ -154,6 +154,30 @@ class _Bounds:
     coef: FloatArray  # its coefficient
 
 
+@dataclass
+class _SetMap:
+    """The exact optimum on one working set, affine in ``x0``.
+
+    ``u = Ux x0 + u0`` and the bound multipliers ``lam = Lx x0 + l0``; on first
+    certified use also ``M x0 + m0``, the stack of the primal point ``z``, the conic
+    multipliers ``y``, the slacks ``s = b - A z`` and the stationarity residual
+    ``P z + c + A'y`` (:meth:`ActiveSetSolver._full_map`): one product per solve
+    then gives everything the KKT certificate checks.
+    """
+
+    Ux: FloatArray
+    u0: FloatArray
+    Lx: FloatArray
+    l0: FloatArray
+    at_lo: NDArray[np.bool_]
+    at_hi: NDArray[np.bool_]
+    sign: FloatArray  # +1 on a lower bound, -1 on an upper one, 0 on a free flow
+    lo_free: FloatArray  # the free flows' lower limits (bound - tolerance), -inf elsewhere
+    hi_free: FloatArray
+    M: FloatArray | None = None
+    m0: FloatArray | None = None
+
+
 class ActiveSetSolver:
     """The condensed QP of one compiled player, and DAQP workspaces to solve it.
 
@@ -199,13 +223,19 @@ class ActiveSetSolver:
             var=A_in.indices - nx, upper=A_in.data > 0, coef=np.asarray(A_in.data, dtype=float)
         )
         self.lo, self.hi = self._box(qp.b0)
+        # The exact finish's thresholds (:meth:`_exact`), fixed by the bounds.
+        tol = DAQP_SETTINGS["primal_tol"]
+        self._near_lo = tol * (1.0 + np.abs(self.lo))
+        self._near_hi = tol * (1.0 + np.abs(self.hi))
+        eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(self.lo), np.abs(self.hi)))
+        self._lo_p, self._hi_p = self.lo - eps_p, self.hi + eps_p
         # The exact maps of recently met working sets (a player in closed loop meets
-        # the same ones again): key -> (Ux, u0, Lx, l0), or None if singular.
-        entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes)
+        # the same ones again): key -> _SetMap, or None if singular. An entry holds
+        # (Ux, u0, Lx, l0) and the stacked map of (z, y, s, stationarity residual).
+        n, rows, n_x0 = qp.c.size, qp.b0.size, qp.Bx.shape[1]
+        entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes) + 8 * (2 * n + 2 * rows) * (n_x0 + 1)
         self.cache_size = max(2, cache_bytes // entry_bytes)
-        self._sets: OrderedDict[
-            bytes, tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
-        ] = OrderedDict()
+        self._sets: OrderedDict[bytes, _SetMap | None] = OrderedDict()
         # What the certificate needs: dense when small (numpy products beat scipy.sparse).
         self.dense = qp.c.size <= DENSE_VARIABLES
         self._chain = chain
@@ -230,7 +260,7 @@ class ActiveSetSolver:
 
     def _exact(
         self, u: FloatArray, lam: FloatArray, f: FloatArray, x0: FloatArray
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None:
+    ) -> tuple[FloatArray, FloatArray, _SetMap] | None:
         """Return the exact optimum on DAQP's working set, as a function of ``x0``.
 
         The working set is DAQP's (signed multipliers) plus the bounds a flow sits on
@@ -243,38 +273,35 @@ class ActiveSetSolver:
         Returns
         -------
         tuple or None
-            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and which flows
-            sit on their lower and upper bound; ``None`` if the reduced Hessian is singular.
+            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and the map of
+            the working set (which flows sit on their lower and upper bound); ``None``
+            if the reduced Hessian is singular.
 
         """
-        tol = DAQP_SETTINGS["primal_tol"]
-        lo, hi = self.lo, self.hi
-        at_lo = (lam < 0) | (u - lo <= tol * (1.0 + np.abs(lo)))
-        at_hi = ~at_lo & ((lam > 0) | (hi - u <= tol * (1.0 + np.abs(hi))))
+        at_lo = (lam < 0) | (u - self.lo <= self._near_lo)
+        at_hi = ~at_lo & ((lam > 0) | (self.hi - u <= self._near_hi))
         # Rounding-level signs: a bound taken within the primal tolerance whose flow is
         # really (barely) positive shows a wrong-signed multiplier; release it, and add
         # any bound the exact point crosses, until the set is consistent to rounding
         # (primal-dual active-set steps, as the polish does; one pass in the loop).
         eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
-        eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(lo), np.abs(hi)))
         for _ in range(_MAX_EXACT_PASSES):
-            maps = self._on_set(at_lo, at_hi)
-            if maps is None:
+            on_set = self._on_set(at_lo, at_hi)
+            if on_set is None:
                 return None
-            Ux, u0, Lx, l0 = maps
-            u, lam = Ux @ x0 + u0, Lx @ x0 + l0
-            free = ~(at_lo | at_hi)
-            wrong = (at_lo & (lam > eps_d)) | (at_hi & (lam < -eps_d))
-            below, above = free & (u < lo - eps_p), free & (u > hi + eps_p)
+            maps = on_set
+            u, lam = maps.Ux @ x0 + maps.u0, maps.Lx @ x0 + maps.l0
+            # sign * lam > eps_d: lam > eps_d on a lower bound, lam < -eps_d on an upper
+            # one (never on a free flow); the free flows' limits are -+inf elsewhere.
+            wrong = maps.sign * lam > eps_d
+            below, above = u < maps.lo_free, u > maps.hi_free
             if not (wrong.any() or below.any() or above.any()):
                 break
             at_lo = (at_lo & ~wrong) | below
             at_hi = (at_hi & ~wrong) | above
-        return u, lam, at_lo, at_hi
+        return u, lam, maps
 
-    def _on_set(
-        self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    def _on_set(self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]) -> _SetMap | None:
         """``u = Ux x0 + u0`` and ``lam = Lx x0 + l0`` on a working set (cached, LRU).
 
         Flows on a bound take it exactly (``Ux = 0`` there); the free ones solve
@@ -291,7 +318,7 @@ class ActiveSetSolver:
         free = ~fixed
         Ux = np.zeros_like(F)
         u0 = np.where(at_lo, self.lo, np.where(at_hi, self.hi, 0.0))
-        entry: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
+        entry: _SetMap | None
         try:
             if free.any():
                 rhs = np.column_stack([F[free], f0[free] + H[np.ix_(free, fixed)] @ u0[fixed]])
@@ -299,7 +326,12 @@ class ActiveSetSolver:
                 Ux[free], u0[free] = sol[:, :-1], sol[:, -1]
             Lx = np.where(fixed[:, None], -(H @ Ux + F), 0.0)
             l0 = np.where(fixed, -(H @ u0 + f0), 0.0)
-            entry = (Ux, u0, Lx, l0)
+            entry = _SetMap(
+                Ux, u0, Lx, l0, at_lo.copy(), at_hi.copy(),
+                sign=at_lo.astype(float) - at_hi.astype(float),
+                lo_free=np.where(free, self._lo_p, -np.inf),
+                hi_free=np.where(free, self._hi_p, np.inf),
+            )  # fmt: skip
         except np.linalg.LinAlgError:
             entry = None
         self._sets[key] = entry
@@ -361,25 +393,45 @@ class ActiveSetSolver:
         exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f, x0)
         if exact is None:
             return None
-        u, lam, at_lo, at_hi = exact
-        if self._Su is not None:
-            x = self._g0 + self._Gx @ x0 - self._Su @ u
-        else:
-            x = self._chain.solve(b[: self.n_eq] - self._A_u @ u)
-        z = np.concatenate([x, u])
-        # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
-        bd = self.bounds
-        lam_row = lam[bd.var]
-        on = np.where(bd.upper, at_hi[bd.var], at_lo[bd.var])
-        y = np.zeros(b.size)
-        y[self.n_eq :][on] = lam_row[on] / bd.coef[on]
-        # The equality rows' multipliers: the states' stationarity, solved exactly.
-        Pz = self.p_diag * z
-        grad_x = Pz[: self.nx] + self.qp.c[: self.nx]
-        if self._AxinvT is not None:
-            y[: self.n_eq] = -(self._AxinvT @ grad_x)
-        else:
-            y[: self.n_eq] = self._chain.solve(-grad_x, trans=True)
-        if kkt_violation(self.qp, z, y, b, Pz, self._A, self._AT) > POLISH_TOL:
+        maps = exact[2]
+        if maps.M is None or maps.m0 is None:
+            maps.M, maps.m0 = self._full_map(maps)
+        # z, y, s and the stationarity residual at x0: one product with the map of the
+        # working set, then the same KKT conditions as kkt_violation.
+        w = maps.M @ x0 + maps.m0
+        n, rows = self.qp.c.size, b.size
+        z, y = w[:n], w[n : n + rows]
+        s, stat = w[n + rows : n + 2 * rows], w[n + 2 * rows :]
+        if kkt_margin(self.qp, self.p_diag * z, stat, s, y, b) > POLISH_TOL:
             return None
         return z, iters
+
+    def _full_map(self, maps: _SetMap) -> tuple[FloatArray, FloatArray]:
+        """``M``, ``m0`` with ``[z; y; s; P z + c + A'y] = M x0 + m0`` on a working set.
+
+        The states follow from the integrator chain (``x = g0 + Gx x0 - Su u``), the
+        bound rows' multipliers from ``lam``, the equality rows' from the states'
+        stationarity; the slacks and the residual are the same compositions. Built
+        once per working set from its exact maps alone, so the bits of a point never
+        depend on the cache's history.
+        """
+        qp, n_eq, nx = self.qp, self.n_eq, self.nx
+        U = np.column_stack([maps.Ux, maps.u0])  # [Ux, u0]: x0 -> u, affine (last column)
+        Lam = np.column_stack([maps.Lx, maps.l0])
+        one = np.zeros(U.shape[1])
+        one[-1] = 1.0
+        G = np.column_stack([self._Gx, self._g0])
+        X = G - self._chain.solve(np.asarray(self._A_u @ U))
+        Z = np.vstack([X, U])
+        # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
+        bd = self.bounds
+        on = np.where(bd.upper, maps.at_hi[bd.var], maps.at_lo[bd.var])
+        Y = np.zeros((qp.b0.size, U.shape[1]))
+        Y[n_eq:][on] = Lam[bd.var[on]] / bd.coef[on, None]
+        grad_x = self.p_diag[:nx, None] * X + np.outer(qp.c[:nx], one)
+        Y[:n_eq] = -self._chain.solve(grad_x, trans=True)
+        Bb = np.column_stack([qp.Bx, qp.b0])
+        S = Bb - np.asarray(self._A @ Z)
+        R = self.p_diag[:, None] * Z + np.outer(qp.c, one) + np.asarray(self._AT @ Y)
+        W = np.vstack([Z, Y, S, R])
+        return np.ascontiguousarray(W[:, :-1]), np.ascontiguousarray(W[:, -1])

@@ -463,10 +463,12 @@ class PlayerMPC:
         return self._record(x, u, iterations, polished)
 
     def _record(self, x: FloatArray, u: FloatArray, iterations: int, polished: bool) -> MPCSolution:
-        node_cost = self.state_weight * np.sum((x - self.setpoint) ** 2, axis=1)
+        # ndarray methods, not np.sum: the same reductions without the dispatch (per solve).
+        dx = x - self.setpoint
+        node_cost = self.state_weight * (dx * dx).sum(axis=1)
         if u.size:
             node_cost = node_cost + np.bincount(
-                self._flow_node, weights=self.input_weight * np.sum(u**2, axis=1), minlength=len(x)
+                self._flow_node, weights=self.input_weight * (u * u).sum(axis=1), minlength=len(x)
             )
         return MPCSolution(
             nodes=self.nodes,
