@@ -16,8 +16,11 @@ iteration, a few microseconds). DAQP returns an exact vertex of its working
 set: flows on an active bound are set exactly to the bound (no interior-point
 leak, so no polish is needed), the states follow from the integrator chain, and
 the point with its multipliers is accepted only if it satisfies the KKT
-conditions of the full QP to :data:`~coal.polish.POLISH_TOL`
-(:func:`~coal.polish.kkt_violation`, the polish's certificate). A start from a
+conditions of the full QP to :data:`~coal.polish.POLISH_TOL` (the polish's
+certificate, :func:`~coal.polish.kkt_margin`). On a working set the point, its
+multipliers, the slacks and the stationarity residual are all affine in ``x0``:
+their map is built once per working set and cached, so a solve evaluates them
+by one product and checks the KKT conditions on the result. A start from a
 wrong working set costs iterations, never exactness.
 
 Only QPs whose inequality rows are bounds on single flows condense this way
@@ -229,6 +232,7 @@ class ActiveSetSolver:
         self._near_hi = tol * (1.0 + np.abs(self.hi))
         eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(self.lo), np.abs(self.hi)))
         self._lo_p, self._hi_p = self.lo - eps_p, self.hi + eps_p
+        self._c_max = float(np.abs(qp.c).max(initial=0.0))  # the certificate's scale
         # The exact maps of recently met working sets (a player in closed loop meets
         # the same ones again): key -> _SetMap, or None if singular. An entry holds
         # (Ux, u0, Lx, l0) and the stacked map of (z, y, s, stationarity residual).
@@ -236,18 +240,14 @@ class ActiveSetSolver:
         entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes) + 8 * (2 * n + 2 * rows) * (n_x0 + 1)
         self.cache_size = max(2, cache_bytes // entry_bytes)
         self._sets: OrderedDict[bytes, _SetMap | None] = OrderedDict()
-        # What the certificate needs: dense when small (numpy products beat scipy.sparse).
+        # What a working set's full map needs (:meth:`_full_map`, once per set): dense
+        # when small (numpy products beat scipy.sparse ones).
         self.dense = qp.c.size <= DENSE_VARIABLES
         self._chain = chain
         self._A: Any = A.toarray() if self.dense else A.tocsr()
         self._AT: Any = A.T.toarray() if self.dense else A.T.tocsr()
         self._A_u: Any = A_u.toarray() if self.dense else A_u.tocsr()
-        # States and the equality rows' multipliers: dense maps when small, the LU otherwise.
         self._g0, self._Gx = g0, Gx
-        self._Su: FloatArray | None = Su if self.dense else None
-        self._AxinvT: FloatArray | None = (
-            np.ascontiguousarray(chain.solve(np.eye(n_eq), trans=True)) if self.dense else None
-        )
 
     def _box(self, b: FloatArray) -> tuple[FloatArray, FloatArray]:
         bd = self.bounds
@@ -402,7 +402,7 @@ class ActiveSetSolver:
         n, rows = self.qp.c.size, b.size
         z, y = w[:n], w[n : n + rows]
         s, stat = w[n + rows : n + 2 * rows], w[n + 2 * rows :]
-        if kkt_margin(self.qp, self.p_diag * z, stat, s, y, b) > POLISH_TOL:
+        if kkt_margin(self.qp, self.p_diag * z, stat, s, y, b, self._c_max) > POLISH_TOL:
             return None
         return z, iters
 

@@ -95,14 +95,23 @@ def kkt_violation(
 
 
 def kkt_margin(
-    qp: QPData, Pz: FloatArray, stat: FloatArray, s: FloatArray, y: FloatArray, b: FloatArray
+    qp: QPData,
+    Pz: FloatArray,
+    stat: FloatArray,
+    s: FloatArray,
+    y: FloatArray,
+    b: FloatArray,
+    c_max: float | None = None,
 ) -> float:
     """:func:`kkt_violation` from the residuals: ``stat = Pz + c + A'y`` and ``s = b - Az``.
 
-    For a caller that has them from an exact affine map (:mod:`coal.activeset`).
+    For a caller that has them from an exact affine map (:mod:`coal.activeset`);
+    ``c_max``, ``max |c|``, if it keeps it.
     """
     n_eq = qp.n_zero
-    scale_c = 1.0 + max(float(np.abs(Pz).max(initial=0.0)), float(np.abs(qp.c).max(initial=0.0)))
+    if c_max is None:
+        c_max = float(np.abs(qp.c).max(initial=0.0))
+    scale_c = 1.0 + max(float(np.abs(Pz).max(initial=0.0)), c_max)
     scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
     stationarity = float(np.abs(stat).max(initial=0.0)) / scale_c
     eq = float(np.abs(s[:n_eq]).max(initial=0.0)) / scale_b
