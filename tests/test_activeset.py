@@ -18,7 +18,7 @@ from coal import Config, simulate
 from coal.activeset import ActiveSetSolver, blocked_matmul, condensable
 from coal.mpc import PlayerMPC
 from coal.network import FlowNetwork, grid_network
-from coal.polish import POLISH_TOL, kkt_margin, kkt_violation
+from coal.polish import POLISH_TOL, kkt_violation
 from coal.qp import build_qp
 from coal.simulate import ControllerBank, network_from_config
 
@@ -202,24 +202,22 @@ def test_the_papers_experiment_makes_the_same_decisions_on_both_routes(
 def _cached_margin(solver: ActiveSetSolver, key: bytes, x0: np.ndarray) -> tuple[float, float]:
     """The cheap certificate of a cached working set's map at ``x0``, and the full one.
 
-    The cheap one reads ``z``, ``y``, the slacks and the stationarity residual off the
-    map (one product); the full one recomputes the KKT conditions from ``z`` and ``y``.
+    The cheap one checks the signs of slacks and multipliers and bounds the residuals
+    that vanish on the set; the full one recomputes the KKT conditions at the point.
     """
     maps = solver._sets[key]
-    assert maps is not None and maps.M is not None and maps.m0 is not None
-    qp, b = solver.qp, solver.qp.b(x0)
-    n, rows = qp.c.size, b.size
-    w = maps.M @ x0 + maps.m0
-    z, y = w[:n], w[n : n + rows]
-    cheap = kkt_margin(qp, solver.p_diag * z, w[n + 2 * rows :], w[n + rows : n + 2 * rows], y, b)
-    return cheap, kkt_violation(qp, z, y, b)
+    assert maps is not None and maps.Xx is not None
+    b = solver.qp.b(x0)
+    u, lam = maps.Ux @ x0 + maps.u0, maps.Lx @ x0 + maps.l0
+    z, cheap = solver._certify(maps, x0, b, u, lam)
+    return cheap, _certificate(solver.qp, z, b)
 
 
 def test_a_cached_working_set_is_certified_at_every_state_and_refused_where_wrong() -> None:
     """Issue 16: the map of a working set is certified per solve by cheap affine checks.
 
-    Where the cached set is right for a new ``x0`` the cheap certificate equals the full
-    KKT check (to rounding) and holds; where it is wrong (the state moved from above
+    Where the cached set is right for a new ``x0`` the cheap certificate holds, and so
+    does the full KKT check at its point; where it is wrong (the state moved from above
     the set-point to well below it: other bounds are active) it fails, and the solve
     from that stale hot start finds the right set and is exact.
     """
@@ -228,22 +226,22 @@ def test_a_cached_working_set_is_certified_at_every_state_and_refused_where_wron
     solver = mpc._compiled.activeset
     assert solver is not None
     model = solver.new_model()
-    high, near, home = np.array([0.9, 0.8]), np.array([0.9001, 0.7999]), np.array([0.1, 0.1])
+    high, near, low = np.array([0.9, 0.8]), np.array([0.9001, 0.7999]), np.array([0.1, 0.1])
     first = solver.solve(model, high, mpc.qp.b(high))
     assert first is not None
     (key,) = solver._sets.keys()  # one working set met so far, its map built
     cheap, full = _cached_margin(solver, key, near)
-    assert cheap <= POLISH_TOL and abs(cheap - full) <= 1e-12
-    cheap, full = _cached_margin(solver, key, home)
+    assert cheap <= POLISH_TOL and full <= POLISH_TOL
+    cheap, full = _cached_margin(solver, key, low)
     assert cheap > POLISH_TOL and full > POLISH_TOL  # the cached set is wrong there
-    hot = solver.solve(model, home, mpc.qp.b(home))  # hot start from the stale set
+    hot = solver.solve(model, low, mpc.qp.b(low))  # hot start from the stale set
     assert hot is not None
-    cold = solver.solve(solver.new_model(), home, mpc.qp.b(home))
+    cold = solver.solve(solver.new_model(), low, mpc.qp.b(low))
     assert cold is not None
     np.testing.assert_array_equal(hot[0], cold[0])
-    assert _certificate(mpc.qp, hot[0], mpc.qp.b(home)) <= POLISH_TOL
+    assert _certificate(mpc.qp, hot[0], mpc.qp.b(low)) <= POLISH_TOL
     new_key = next(  # the set the stale start moved to, its map built
-        k for k, m in solver._sets.items() if k != key and m is not None and m.M is not None
+        k for k, m in solver._sets.items() if k != key and m is not None and m.Xx is not None
     )
-    cheap, full = _cached_margin(solver, new_key, home)
-    assert cheap <= POLISH_TOL and abs(cheap - full) <= 1e-12
+    cheap, full = _cached_margin(solver, new_key, low)
+    assert cheap <= POLISH_TOL and full <= POLISH_TOL

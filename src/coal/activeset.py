@@ -16,11 +16,12 @@ iteration, a few microseconds). DAQP returns an exact vertex of its working
 set: flows on an active bound are set exactly to the bound (no interior-point
 leak, so no polish is needed), the states follow from the integrator chain, and
 the point with its multipliers is accepted only if it satisfies the KKT
-conditions of the full QP to :data:`~coal.polish.POLISH_TOL` (the polish's
-certificate, :func:`~coal.polish.kkt_margin`). On a working set the point, its
-multipliers, the slacks and the stationarity residual are all affine in ``x0``:
-their map is built once per working set and cached, so a solve evaluates them
-by one product and checks the KKT conditions on the result. A start from a
+conditions of the full QP to :data:`~coal.polish.POLISH_TOL` (those of the
+polish's certificate, :func:`~coal.polish.kkt_violation`). On a working set the
+point, its multipliers, the slacks and the stationarity residual are all affine
+in ``x0``: their maps are built once per working set and cached, so a solve
+checks the signs of slacks and multipliers, and bounds the residuals that vanish
+identically on the set (:meth:`ActiveSetSolver._certify`). A start from a
 wrong working set costs iterations, never exactness.
 
 Only QPs whose inequality rows are bounds on single flows condense this way
@@ -37,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coal.polish import EXACT_TOL, POLISH_TOL, kkt_margin
+from coal.polish import EXACT_TOL, POLISH_TOL
 from coal.qp import QPData
 
 __all__ = ["DAQP_SETTINGS", "ActiveSetSolver", "WorkingSet", "blocked_matmul", "condensable"]
@@ -157,15 +158,24 @@ class _Bounds:
     coef: FloatArray  # its coefficient
 
 
+def _bound(R: FloatArray) -> tuple[float, float]:
+    """``(rho, r)`` with ``max_i |(R[:, :-1] x0 + R[:, -1])_i| <= rho * max|x0| + r``."""
+    return (
+        float(np.abs(R[:, :-1]).sum(axis=1).max(initial=0.0)),
+        float(np.abs(R[:, -1]).max(initial=0.0)),
+    )
+
+
 @dataclass
 class _SetMap:
     """The exact optimum on one working set, affine in ``x0``.
 
     ``u = Ux x0 + u0`` and the bound multipliers ``lam = Lx x0 + l0``; on first
-    certified use also ``M x0 + m0``, the stack of the primal point ``z``, the conic
-    multipliers ``y``, the slacks ``s = b - A z`` and the stationarity residual
-    ``P z + c + A'y`` (:meth:`ActiveSetSolver._full_map`): one product per solve
-    then gives everything the KKT certificate checks.
+    certified use also the rest of the KKT point (:meth:`ActiveSetSolver._full_map`):
+    the states ``x = Xx x0 + xc``, the bound rows' coefficients where active
+    (``y_in = lam[var] / coef_on``, ``inf`` elsewhere so ``y_in = 0`` there), and
+    bounds of the residuals that vanish identically on the set - stationarity
+    ``P z + c + A'y`` and the equality rows ``b - A z`` - as ``rho * max|x0| + r``.
     """
 
     Ux: FloatArray
@@ -177,8 +187,11 @@ class _SetMap:
     sign: FloatArray  # +1 on a lower bound, -1 on an upper one, 0 on a free flow
     lo_free: FloatArray  # the free flows' lower limits (bound - tolerance), -inf elsewhere
     hi_free: FloatArray
-    M: FloatArray | None = None
-    m0: FloatArray | None = None
+    Xx: FloatArray | None = None
+    xc: FloatArray | None = None
+    coef_on: FloatArray | None = None
+    stat: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of stationarity
+    eq: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of the equality rows
 
 
 class ActiveSetSolver:
@@ -234,10 +247,11 @@ class ActiveSetSolver:
         self._lo_p, self._hi_p = self.lo - eps_p, self.hi + eps_p
         self._c_max = float(np.abs(qp.c).max(initial=0.0))  # the certificate's scale
         # The exact maps of recently met working sets (a player in closed loop meets
-        # the same ones again): key -> _SetMap, or None if singular. An entry holds
-        # (Ux, u0, Lx, l0) and the stacked map of (z, y, s, stationarity residual).
-        n, rows, n_x0 = qp.c.size, qp.b0.size, qp.Bx.shape[1]
-        entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes) + 8 * (2 * n + 2 * rows) * (n_x0 + 1)
+        # the same ones again): key -> _SetMap, or None if singular.
+        rows, n_x0 = qp.b0.size, qp.Bx.shape[1]
+        entry_bytes = (
+            2 * self.F.nbytes + 5 * self.f0.nbytes + 8 * nx * (n_x0 + 1) + 8 * (rows - n_eq)
+        )
         self.cache_size = max(2, cache_bytes // entry_bytes)
         self._sets: OrderedDict[bytes, _SetMap | None] = OrderedDict()
         # What a working set's full map needs (:meth:`_full_map`, once per set): dense
@@ -393,27 +407,24 @@ class ActiveSetSolver:
         exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f, x0)
         if exact is None:
             return None
-        maps = exact[2]
-        if maps.M is None or maps.m0 is None:
-            maps.M, maps.m0 = self._full_map(maps)
-        # z, y, s and the stationarity residual at x0: one product with the map of the
-        # working set, then the same KKT conditions as kkt_violation.
-        w = maps.M @ x0 + maps.m0
-        n, rows = self.qp.c.size, b.size
-        z, y = w[:n], w[n : n + rows]
-        s, stat = w[n + rows : n + 2 * rows], w[n + 2 * rows :]
-        if kkt_margin(self.qp, self.p_diag * z, stat, s, y, b, self._c_max) > POLISH_TOL:
+        u, lam, maps = exact
+        if maps.Xx is None:
+            self._full_map(maps)
+        z, margin = self._certify(maps, x0, b, u, lam)
+        if margin > POLISH_TOL:
             return None
         return z, iters
 
-    def _full_map(self, maps: _SetMap) -> tuple[FloatArray, FloatArray]:
-        """``M``, ``m0`` with ``[z; y; s; P z + c + A'y] = M x0 + m0`` on a working set.
+    def _full_map(self, maps: _SetMap) -> None:
+        """Fill in the states' map and the residual bounds of a working set.
 
         The states follow from the integrator chain (``x = g0 + Gx x0 - Su u``), the
         bound rows' multipliers from ``lam``, the equality rows' from the states'
-        stationarity; the slacks and the residual are the same compositions. Built
-        once per working set from its exact maps alone, so the bits of a point never
-        depend on the cache's history.
+        stationarity; the slacks and the stationarity residual are the same affine
+        compositions, zero up to rounding for every ``x0``: their maps ``R x0 + r``
+        are bounded once by ``max_i sum_j |R_ij| * max|x0| + max|r|``. Built once per
+        working set from its exact maps alone, so a point's bits never depend on the
+        cache's history.
         """
         qp, n_eq, nx = self.qp, self.n_eq, self.nx
         U = np.column_stack([maps.Ux, maps.u0])  # [Ux, u0]: x0 -> u, affine (last column)
@@ -433,5 +444,31 @@ class ActiveSetSolver:
         Bb = np.column_stack([qp.Bx, qp.b0])
         S = Bb - np.asarray(self._A @ Z)
         R = self.p_diag[:, None] * Z + np.outer(qp.c, one) + np.asarray(self._AT @ Y)
-        W = np.vstack([Z, Y, S, R])
-        return np.ascontiguousarray(W[:, :-1]), np.ascontiguousarray(W[:, -1])
+        maps.Xx, maps.xc = np.ascontiguousarray(X[:, :-1]), np.ascontiguousarray(X[:, -1])
+        maps.coef_on = np.where(on, bd.coef, np.inf)
+        maps.stat, maps.eq = _bound(R), _bound(S[:n_eq])
+
+    def _certify(
+        self, maps: _SetMap, x0: FloatArray, b: FloatArray, u: FloatArray, lam: FloatArray
+    ) -> tuple[FloatArray, float]:
+        """Return the point ``z`` on a working set at ``x0`` and its KKT violation.
+
+        The conditions and scales of :func:`~coal.polish.kkt_violation`: primal and
+        dual feasibility and complementarity of the bound rows from ``u`` and ``lam``
+        (cheap sign checks), stationarity and the equality rows from the residual
+        bounds of the set (:meth:`_full_map`), which hold for every ``x0``.
+        """
+        assert maps.Xx is not None and maps.xc is not None and maps.coef_on is not None
+        z = np.concatenate([maps.Xx @ x0 + maps.xc, u])
+        bd, n_eq = self.bounds, self.n_eq
+        s_in = b[n_eq:] - bd.coef * u[bd.var]
+        y_in = lam[bd.var] / maps.coef_on
+        x_max = float(np.abs(x0).max(initial=0.0))
+        scale_c = 1.0 + max(float(np.abs(self.p_diag * z).max()), self._c_max)
+        scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
+        stat = (maps.stat[0] * x_max + maps.stat[1]) / scale_c
+        eq = (maps.eq[0] * x_max + maps.eq[1]) / scale_b
+        primal = float(-s_in.min(initial=0.0)) / scale_b
+        dual = float(-y_in.min(initial=0.0)) / scale_c
+        comp = float(np.abs(s_in * y_in).max(initial=0.0)) / (scale_b * scale_c)
+        return z, max(stat, eq, primal, dual, comp)

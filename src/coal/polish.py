@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from coal.qp import QPData
 
-__all__ = ["EXACT_TOL", "POLISH_TOL", "ActiveSetPolisher", "kkt_margin", "kkt_violation"]
+__all__ = ["EXACT_TOL", "POLISH_TOL", "ActiveSetPolisher", "kkt_violation"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -91,35 +91,17 @@ def kkt_violation(
         Pz = np.asarray((qp.P + sp.triu(qp.P, k=1).T) @ z)
     A = qp.A if A is None else A
     AT = qp.A.T if AT is None else AT
-    return kkt_margin(qp, Pz, Pz + qp.c + AT @ y, b - A @ z, y, b)
-
-
-def kkt_margin(
-    qp: QPData,
-    Pz: FloatArray,
-    stat: FloatArray,
-    s: FloatArray,
-    y: FloatArray,
-    b: FloatArray,
-    c_max: float | None = None,
-) -> float:
-    """:func:`kkt_violation` from the residuals: ``stat = Pz + c + A'y`` and ``s = b - Az``.
-
-    For a caller that has them from an exact affine map (:mod:`coal.activeset`);
-    ``c_max``, ``max |c|``, if it keeps it.
-    """
     n_eq = qp.n_zero
-    if c_max is None:
-        c_max = float(np.abs(qp.c).max(initial=0.0))
-    scale_c = 1.0 + max(float(np.abs(Pz).max(initial=0.0)), c_max)
+    scale_c = 1.0 + max(float(np.abs(Pz).max(initial=0.0)), float(np.abs(qp.c).max(initial=0.0)))
     scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
-    stationarity = float(np.abs(stat).max(initial=0.0)) / scale_c
+    stat = float(np.abs(Pz + qp.c + AT @ y).max(initial=0.0)) / scale_c
+    s = b - A @ z
     eq = float(np.abs(s[:n_eq]).max(initial=0.0)) / scale_b
     s_in, y_in = s[n_eq:], y[n_eq:]
     primal = float(-s_in.min(initial=0.0)) / scale_b
     dual = float(-y_in.min(initial=0.0)) / scale_c
     comp = float(np.abs(s_in * y_in).max(initial=0.0)) / (scale_b * scale_c)
-    return max(stationarity, eq, primal, dual, comp)
+    return max(stat, eq, primal, dual, comp)
 
 
 class _WorkingSet:
