@@ -16,8 +16,12 @@ iteration, a few microseconds). DAQP returns an exact vertex of its working
 set: flows on an active bound are set exactly to the bound (no interior-point
 leak, so no polish is needed), the states follow from the integrator chain, and
 the point with its multipliers is accepted only if it satisfies the KKT
-conditions of the full QP to :data:`~coal.polish.POLISH_TOL`
-(:func:`~coal.polish.kkt_violation`, the polish's certificate). A start from a
+conditions of the full QP to :data:`~coal.polish.POLISH_TOL` (those of the
+polish's certificate, :func:`~coal.polish.kkt_violation`). On a working set the
+point, its multipliers, the slacks and the stationarity residual are all affine
+in ``x0``: their maps are built once per working set and cached, so a solve
+checks the signs of slacks and multipliers, and bounds the residuals that vanish
+identically on the set (:meth:`ActiveSetSolver._certify`). A start from a
 wrong working set costs iterations, never exactness.
 
 Only QPs whose inequality rows are bounds on single flows condense this way
@@ -34,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coal.polish import EXACT_TOL, POLISH_TOL, kkt_violation
+from coal.polish import EXACT_TOL, POLISH_TOL
 from coal.qp import QPData
 
 __all__ = ["DAQP_SETTINGS", "ActiveSetSolver", "WorkingSet", "blocked_matmul", "condensable"]
@@ -154,6 +158,42 @@ class _Bounds:
     coef: FloatArray  # its coefficient
 
 
+def _bound(R: FloatArray) -> tuple[float, float]:
+    """``(rho, r)`` with ``max_i |(R[:, :-1] x0 + R[:, -1])_i| <= rho * max|x0| + r``."""
+    return (
+        float(np.abs(R[:, :-1]).sum(axis=1).max(initial=0.0)),
+        float(np.abs(R[:, -1]).max(initial=0.0)),
+    )
+
+
+@dataclass
+class _SetMap:
+    """The exact optimum on one working set, affine in ``x0``.
+
+    ``u = Ux x0 + u0`` and the bound multipliers ``lam = Lx x0 + l0``; on first
+    certified use also the rest of the KKT point (:meth:`ActiveSetSolver._full_map`):
+    the states ``x = Xx x0 + xc``, the bound rows' coefficients where active
+    (``y_in = lam[var] / coef_on``, ``inf`` elsewhere so ``y_in = 0`` there), and
+    bounds of the residuals that vanish identically on the set - stationarity
+    ``P z + c + A'y`` and the equality rows ``b - A z`` - as ``rho * max|x0| + r``.
+    """
+
+    Ux: FloatArray
+    u0: FloatArray
+    Lx: FloatArray
+    l0: FloatArray
+    at_lo: NDArray[np.bool_]
+    at_hi: NDArray[np.bool_]
+    sign: FloatArray  # +1 on a lower bound, -1 on an upper one, 0 on a free flow
+    lo_free: FloatArray  # the free flows' lower limits (bound - tolerance), -inf elsewhere
+    hi_free: FloatArray
+    Xx: FloatArray | None = None
+    xc: FloatArray | None = None
+    coef_on: FloatArray | None = None
+    stat: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of stationarity
+    eq: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of the equality rows
+
+
 class ActiveSetSolver:
     """The condensed QP of one compiled player, and DAQP workspaces to solve it.
 
@@ -199,25 +239,29 @@ class ActiveSetSolver:
             var=A_in.indices - nx, upper=A_in.data > 0, coef=np.asarray(A_in.data, dtype=float)
         )
         self.lo, self.hi = self._box(qp.b0)
+        # The exact finish's thresholds (:meth:`_exact`), fixed by the bounds.
+        tol = DAQP_SETTINGS["primal_tol"]
+        self._near_lo = tol * (1.0 + np.abs(self.lo))
+        self._near_hi = tol * (1.0 + np.abs(self.hi))
+        eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(self.lo), np.abs(self.hi)))
+        self._lo_p, self._hi_p = self.lo - eps_p, self.hi + eps_p
+        self._c_max = float(np.abs(qp.c).max(initial=0.0))  # the certificate's scale
         # The exact maps of recently met working sets (a player in closed loop meets
-        # the same ones again): key -> (Ux, u0, Lx, l0), or None if singular.
-        entry_bytes = 2 * (self.F.nbytes + self.f0.nbytes)
+        # the same ones again): key -> _SetMap, or None if singular.
+        rows, n_x0 = qp.b0.size, qp.Bx.shape[1]
+        entry_bytes = (
+            2 * self.F.nbytes + 5 * self.f0.nbytes + 8 * nx * (n_x0 + 1) + 8 * (rows - n_eq)
+        )
         self.cache_size = max(2, cache_bytes // entry_bytes)
-        self._sets: OrderedDict[
-            bytes, tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
-        ] = OrderedDict()
-        # What the certificate needs: dense when small (numpy products beat scipy.sparse).
+        self._sets: OrderedDict[bytes, _SetMap | None] = OrderedDict()
+        # What a working set's full map needs (:meth:`_full_map`, once per set): dense
+        # when small (numpy products beat scipy.sparse ones).
         self.dense = qp.c.size <= DENSE_VARIABLES
         self._chain = chain
         self._A: Any = A.toarray() if self.dense else A.tocsr()
         self._AT: Any = A.T.toarray() if self.dense else A.T.tocsr()
         self._A_u: Any = A_u.toarray() if self.dense else A_u.tocsr()
-        # States and the equality rows' multipliers: dense maps when small, the LU otherwise.
         self._g0, self._Gx = g0, Gx
-        self._Su: FloatArray | None = Su if self.dense else None
-        self._AxinvT: FloatArray | None = (
-            np.ascontiguousarray(chain.solve(np.eye(n_eq), trans=True)) if self.dense else None
-        )
 
     def _box(self, b: FloatArray) -> tuple[FloatArray, FloatArray]:
         bd = self.bounds
@@ -230,7 +274,7 @@ class ActiveSetSolver:
 
     def _exact(
         self, u: FloatArray, lam: FloatArray, f: FloatArray, x0: FloatArray
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None:
+    ) -> tuple[FloatArray, FloatArray, _SetMap] | None:
         """Return the exact optimum on DAQP's working set, as a function of ``x0``.
 
         The working set is DAQP's (signed multipliers) plus the bounds a flow sits on
@@ -243,38 +287,35 @@ class ActiveSetSolver:
         Returns
         -------
         tuple or None
-            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and which flows
-            sit on their lower and upper bound; ``None`` if the reduced Hessian is singular.
+            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and the map of
+            the working set (which flows sit on their lower and upper bound); ``None``
+            if the reduced Hessian is singular.
 
         """
-        tol = DAQP_SETTINGS["primal_tol"]
-        lo, hi = self.lo, self.hi
-        at_lo = (lam < 0) | (u - lo <= tol * (1.0 + np.abs(lo)))
-        at_hi = ~at_lo & ((lam > 0) | (hi - u <= tol * (1.0 + np.abs(hi))))
+        at_lo = (lam < 0) | (u - self.lo <= self._near_lo)
+        at_hi = ~at_lo & ((lam > 0) | (self.hi - u <= self._near_hi))
         # Rounding-level signs: a bound taken within the primal tolerance whose flow is
         # really (barely) positive shows a wrong-signed multiplier; release it, and add
         # any bound the exact point crosses, until the set is consistent to rounding
         # (primal-dual active-set steps, as the polish does; one pass in the loop).
         eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
-        eps_p = EXACT_TOL * (1.0 + np.minimum(np.abs(lo), np.abs(hi)))
         for _ in range(_MAX_EXACT_PASSES):
-            maps = self._on_set(at_lo, at_hi)
-            if maps is None:
+            on_set = self._on_set(at_lo, at_hi)
+            if on_set is None:
                 return None
-            Ux, u0, Lx, l0 = maps
-            u, lam = Ux @ x0 + u0, Lx @ x0 + l0
-            free = ~(at_lo | at_hi)
-            wrong = (at_lo & (lam > eps_d)) | (at_hi & (lam < -eps_d))
-            below, above = free & (u < lo - eps_p), free & (u > hi + eps_p)
+            maps = on_set
+            u, lam = maps.Ux @ x0 + maps.u0, maps.Lx @ x0 + maps.l0
+            # sign * lam > eps_d: lam > eps_d on a lower bound, lam < -eps_d on an upper
+            # one (never on a free flow); the free flows' limits are -+inf elsewhere.
+            wrong = maps.sign * lam > eps_d
+            below, above = u < maps.lo_free, u > maps.hi_free
             if not (wrong.any() or below.any() or above.any()):
                 break
             at_lo = (at_lo & ~wrong) | below
             at_hi = (at_hi & ~wrong) | above
-        return u, lam, at_lo, at_hi
+        return u, lam, maps
 
-    def _on_set(
-        self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    def _on_set(self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]) -> _SetMap | None:
         """``u = Ux x0 + u0`` and ``lam = Lx x0 + l0`` on a working set (cached, LRU).
 
         Flows on a bound take it exactly (``Ux = 0`` there); the free ones solve
@@ -291,7 +332,7 @@ class ActiveSetSolver:
         free = ~fixed
         Ux = np.zeros_like(F)
         u0 = np.where(at_lo, self.lo, np.where(at_hi, self.hi, 0.0))
-        entry: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None
+        entry: _SetMap | None
         try:
             if free.any():
                 rhs = np.column_stack([F[free], f0[free] + H[np.ix_(free, fixed)] @ u0[fixed]])
@@ -299,7 +340,12 @@ class ActiveSetSolver:
                 Ux[free], u0[free] = sol[:, :-1], sol[:, -1]
             Lx = np.where(fixed[:, None], -(H @ Ux + F), 0.0)
             l0 = np.where(fixed, -(H @ u0 + f0), 0.0)
-            entry = (Ux, u0, Lx, l0)
+            entry = _SetMap(
+                Ux, u0, Lx, l0, at_lo.copy(), at_hi.copy(),
+                sign=at_lo.astype(float) - at_hi.astype(float),
+                lo_free=np.where(free, self._lo_p, -np.inf),
+                hi_free=np.where(free, self._hi_p, np.inf),
+            )  # fmt: skip
         except np.linalg.LinAlgError:
             entry = None
         self._sets[key] = entry
@@ -361,25 +407,68 @@ class ActiveSetSolver:
         exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f, x0)
         if exact is None:
             return None
-        u, lam, at_lo, at_hi = exact
-        if self._Su is not None:
-            x = self._g0 + self._Gx @ x0 - self._Su @ u
-        else:
-            x = self._chain.solve(b[: self.n_eq] - self._A_u @ u)
-        z = np.concatenate([x, u])
-        # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
-        bd = self.bounds
-        lam_row = lam[bd.var]
-        on = np.where(bd.upper, at_hi[bd.var], at_lo[bd.var])
-        y = np.zeros(b.size)
-        y[self.n_eq :][on] = lam_row[on] / bd.coef[on]
-        # The equality rows' multipliers: the states' stationarity, solved exactly.
-        Pz = self.p_diag * z
-        grad_x = Pz[: self.nx] + self.qp.c[: self.nx]
-        if self._AxinvT is not None:
-            y[: self.n_eq] = -(self._AxinvT @ grad_x)
-        else:
-            y[: self.n_eq] = self._chain.solve(-grad_x, trans=True)
-        if kkt_violation(self.qp, z, y, b, Pz, self._A, self._AT) > POLISH_TOL:
+        u, lam, maps = exact
+        if maps.Xx is None:
+            self._full_map(maps)
+        z, margin = self._certify(maps, x0, b, u, lam)
+        if margin > POLISH_TOL:
             return None
         return z, iters
+
+    def _full_map(self, maps: _SetMap) -> None:
+        """Fill in the states' map and the residual bounds of a working set.
+
+        The states follow from the integrator chain (``x = g0 + Gx x0 - Su u``), the
+        bound rows' multipliers from ``lam``, the equality rows' from the states'
+        stationarity; the slacks and the stationarity residual are the same affine
+        compositions, zero up to rounding for every ``x0``: their maps ``R x0 + r``
+        are bounded once by ``max_i sum_j |R_ij| * max|x0| + max|r|``. Built once per
+        working set from its exact maps alone, so a point's bits never depend on the
+        cache's history.
+        """
+        qp, n_eq, nx = self.qp, self.n_eq, self.nx
+        U = np.column_stack([maps.Ux, maps.u0])  # [Ux, u0]: x0 -> u, affine (last column)
+        Lam = np.column_stack([maps.Lx, maps.l0])
+        one = np.zeros(U.shape[1])
+        one[-1] = 1.0
+        G = np.column_stack([self._Gx, self._g0])
+        X = G - self._chain.solve(np.asarray(self._A_u @ U))
+        Z = np.vstack([X, U])
+        # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
+        bd = self.bounds
+        on = np.where(bd.upper, maps.at_hi[bd.var], maps.at_lo[bd.var])
+        Y = np.zeros((qp.b0.size, U.shape[1]))
+        Y[n_eq:][on] = Lam[bd.var[on]] / bd.coef[on, None]
+        grad_x = self.p_diag[:nx, None] * X + np.outer(qp.c[:nx], one)
+        Y[:n_eq] = -self._chain.solve(grad_x, trans=True)
+        Bb = np.column_stack([qp.Bx, qp.b0])
+        S = Bb - np.asarray(self._A @ Z)
+        R = self.p_diag[:, None] * Z + np.outer(qp.c, one) + np.asarray(self._AT @ Y)
+        maps.Xx, maps.xc = np.ascontiguousarray(X[:, :-1]), np.ascontiguousarray(X[:, -1])
+        maps.coef_on = np.where(on, bd.coef, np.inf)
+        maps.stat, maps.eq = _bound(R), _bound(S[:n_eq])
+
+    def _certify(
+        self, maps: _SetMap, x0: FloatArray, b: FloatArray, u: FloatArray, lam: FloatArray
+    ) -> tuple[FloatArray, float]:
+        """Return the point ``z`` on a working set at ``x0`` and its KKT violation.
+
+        The conditions and scales of :func:`~coal.polish.kkt_violation`: primal and
+        dual feasibility and complementarity of the bound rows from ``u`` and ``lam``
+        (cheap sign checks), stationarity and the equality rows from the residual
+        bounds of the set (:meth:`_full_map`), which hold for every ``x0``.
+        """
+        assert maps.Xx is not None and maps.xc is not None and maps.coef_on is not None
+        z = np.concatenate([maps.Xx @ x0 + maps.xc, u])
+        bd, n_eq = self.bounds, self.n_eq
+        s_in = b[n_eq:] - bd.coef * u[bd.var]
+        y_in = lam[bd.var] / maps.coef_on
+        x_max = float(np.abs(x0).max(initial=0.0))
+        scale_c = 1.0 + max(float(np.abs(self.p_diag * z).max()), self._c_max)
+        scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
+        stat = (maps.stat[0] * x_max + maps.stat[1]) / scale_c
+        eq = (maps.eq[0] * x_max + maps.eq[1]) / scale_b
+        primal = float(-s_in.min(initial=0.0)) / scale_b
+        dual = float(-y_in.min(initial=0.0)) / scale_c
+        comp = float(np.abs(s_in * y_in).max(initial=0.0)) / (scale_b * scale_c)
+        return z, max(stat, eq, primal, dual, comp)
