@@ -352,3 +352,23 @@ def test_documented_lock_command_is_the_makefiles() -> None:
         block for block in development.split("```sh\n")[1:] if block.startswith("uv pip compile")
     ).split("```")[0]
     assert shlex.split(documented.replace("\\\n", " ")) == shlex.split(make_cmd)
+
+
+def test_readme_census_verdict_is_the_committed_summary() -> None:
+    summary = json.loads((REPO / "results/identification/laptop/summary.json").read_text())
+    block = README.read_text().split("<!-- identification:start -->")[1].split(
+        "<!-- identification:end -->"
+    )[0]
+    text = " ".join(block.split())
+    assert f"{summary['cells']} cells, {summary['runs']} closed-loop runs" in text
+    assert f"**{summary['consistent']['cells']}** readings" in text
+    assert f"**{summary['printed']['cells']}** print exactly" in text
+    v = summary["verdicts (1 %)"]
+    assert f"fails on {v['5']['of'] - v['5']['holds']} of {v['5']['of']}" in text
+    assert f"holds on {v['6']['holds']} of {v['6']['of']}" in text
+    pinned = summary["pinned (1 %)"]
+    assert pinned["bargaining_period"]["consistent values"] == [1]
+    assert pinned["table_cost"]["consistent values"] == ["stage"]
+    assert 30 in pinned["steps"]["excluded"] and 4 in pinned["horizon"]["excluded"]
+    for free in ("pairing", "standing_chi", "coalition_lifetime", "input_weight", "input_max"):
+        assert not pinned[free]["excluded"], free

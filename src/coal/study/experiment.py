@@ -45,9 +45,10 @@ WORKFLOW_DEFAULTS_PATH = REPO_ROOT / "config" / "workflow.yaml"
 EXPERIMENTS_DIR = Path("experiments")
 
 #: Workflow keys that say where and how to run, not what is computed: they never
-#: make a run an experiment. The robustness presets write per preset already
-#: (``results/robustness/<sweep>/``), so their keys are here too.
-CONTROL_KEYS = frozenset({"experiment", "strict", "sweep", "sweep_chunk_size"})
+#: make a run an experiment. The robustness and census presets write per preset already
+#: (``results/robustness/<sweep>/``, ``results/identification/<preset>/``), so their keys
+#: are here too.
+CONTROL_KEYS = frozenset({"experiment", "strict", "sweep", "sweep_chunk_size", "preset"})
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
