@@ -41,7 +41,8 @@ class ControllerBank:
     config
         The experiment; only :attr:`MPC_KEYS` matter here.
     solver_settings
-        Clarabel setting overrides.
+        Clarabel setting overrides. Given any, every player is solved by Clarabel
+        (the settings would not reach a player on the active-set path).
     solution_cache
         How many solutions to keep across steps and runs (least recently used
         dropped first); 0 keeps them for the current step only. A cached
@@ -90,7 +91,10 @@ class ControllerBank:
             raise ValueError(f"max_players = {max_players!r} is not allowed: must be >= 1 or None")
         self.network, self.config = network, config
         self.solver_settings = dict(solver_settings or {})
-        self.max_players, self.active_set = max_players, bool(active_set)
+        # Clarabel settings configure Clarabel: a player they could not reach would
+        # silently ignore them (e.g. a forced fault, max_iter = 1).
+        self.max_players = max_players
+        self.active_set = bool(active_set) and not self.solver_settings
         self.controllers: OrderedDict[tuple[int, ...], PlayerMPC] = OrderedDict()
         # Compiled QPs by structure: players with identical QPs share one compilation.
         self._compiled: OrderedDict[Hashable, CompiledQP] = OrderedDict()

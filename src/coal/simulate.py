@@ -74,7 +74,8 @@ def simulate(
         A pairing rule or bargaining criterion to use instead of the configured
         ones (see :mod:`coal.bargaining`).
     solver_settings
-        Clarabel setting overrides (e.g. ``{'max_iter': 1}`` to force a fault).
+        Clarabel setting overrides (e.g. ``{'max_iter': 1}`` to force a fault); given
+        any, every player is solved by Clarabel, where they apply.
     progress
         Called with the step index after each step.
     bank
