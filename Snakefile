@@ -28,6 +28,7 @@ include: "workflow/rules/check.smk"
 include: "workflow/rules/tutorial.smk"
 include: "workflow/rules/robustness.smk"
 include: "workflow/rules/robustness_analysis.smk"
+include: "workflow/rules/identification_common.smk"
 include: "workflow/rules/identification.smk"
 
 

@@ -124,8 +124,9 @@ COAL = [sys.executable, "-m", "coal.cli"]
 
 def sweep_points(space: Path) -> dict[str, int]:
     """The first sequential-pairing and the first random-pairing point of ``space``."""
-    from coal.config import load_config
     from coal.study.space import load_space
+
+    from coal.config import load_config
 
     base = load_config().to_dict()
     points = load_space(space).points()
@@ -141,9 +142,10 @@ def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str,
     The old route is today's reference path (``qp_backend: cvxpy``, no active set); a
     warm-up evaluation first pays every import, so only QP building and solving differ.
     """
-    import coal.mpc
     from coal.study.space import load_space
     from coal.study.sweep import Batch, evaluate_point
+
+    import coal.mpc
 
     space = load_space(space_path)
     config = space.configs()[index]

@@ -20,6 +20,7 @@ ENTRY_POINTS = {
     SRC / "cli.py",
     SRC / "study" / "cli.py",
     SRC / "study" / "robustness" / "commands.py",
+    SRC / "study" / "identification" / "cli.py",  # the census's chunk jobs (its rules)
 }
 
 

@@ -36,7 +36,10 @@ BIN = Path(sys.executable).parent
 VENV = BIN.parent
 LAB_VENV = REPO / ".venv-lab"
 TIMEOUT = 1800
-README = (REPO / "README.md").read_text()
+#: The documentation a user copies commands from: the README and the user guide.
+DOCS = "\n".join(
+    p.read_text() for p in [REPO / "README.md", *sorted((REPO / "docs/guide").glob("*.md"))]
+)
 
 #: Documented commands other engineers own (the robustness presets): (argv, seconds).
 #: Add e.g. ``([".venv/bin/snakemake", "-j2", "robustness", "--config", "sweep=smoke"], 900)``.
@@ -44,8 +47,8 @@ EXTRA_COMMANDS: list[tuple[list[str], float]] = []
 
 
 def _documented(prefix: str) -> list[list[str]]:
-    """The README's command lines that start with ``prefix`` (one per line, as typed)."""
-    lines = re.findall(rf"^{re.escape(prefix)}.*$", README, re.M)
+    """The documented command lines that start with ``prefix`` (one per line, as typed)."""
+    lines = re.findall(rf"^{re.escape(prefix)}.*$", DOCS, re.M)
     return [shlex.split(line.split("#", 1)[0]) for line in lines]
 
 
@@ -147,7 +150,7 @@ def test_every_documented_command_leaves_a_fresh_clone_clean(tmp_path: Path) -> 
     _clean(clone, "make reproduce")
 
     experiments = _documented(".venv/bin/snakemake -j2 --config")
-    assert experiments, "the README documents no experiment"
+    assert experiments, "the docs document no experiment"
     short = min(experiments, key=lambda argv: "steps=30" not in " ".join(argv))
     _run(clone, short)
     assert (clone / "experiments/short/results/table1.json").is_file()

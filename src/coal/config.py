@@ -93,6 +93,10 @@ class Config:
     polish
         Polish every interior-point solution on its active set (removes the
         sqrt(tol) leak through inactive flows).
+    qp_backend
+        How each player's QP data are built: ``'direct'`` (numpy, the default) or
+        ``'cvxpy'`` (the readable reference formulation); the same data either way. A
+        solver key: it is not part of the run's record (:meth:`to_dict`).
 
     """
 
