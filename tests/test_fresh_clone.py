@@ -93,7 +93,9 @@ def _free_port() -> int:
 def _lab(clone: Path, tmp_path: Path) -> None:
     """``make lab`` (as the suite's user: root in CI) serves the clone's notebooks, then stops."""
     if not (LAB_VENV / ".coal-ready").is_file():  # as `make lab` would build it, once
-        _run(REPO, ["make", "--no-print-directory", str(LAB_VENV / ".coal-ready")], 1200)
+        # The Makefile's target is relative (`.venv-lab/.coal-ready`): make matches target
+        # names as written, so an absolute path would be "no rule to make target".
+        _run(REPO, ["make", "--no-print-directory", f"{LAB_VENV.name}/.coal-ready"], 1200)
     port, token = _free_port(), secrets.token_hex(16)
     args = (
         f"--no-browser --ServerApp.ip=127.0.0.1 --ServerApp.port={port} "
