@@ -45,7 +45,7 @@ reproduce: $(READY)
 	$(BIN)/python workflow/scripts/run_workflow.py $(BIN)/snakemake -j$(JOBS) $(WORKFLOW_ARGS)
 
 test: $(READY)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --durations=25
 
 # The workflow on a real SLURM cluster with --profile profiles/slurm (tests/slurm/).
 # Uses the controller `scontrol ping` finds; otherwise (as root) installs Debian's
