@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +12,10 @@ import pytest
 import yaml
 
 import coal
+from coal.study.tables import REFERENCES_PATH
 
 SRC = Path(coal.__file__).resolve().parent
+NOTEBOOKS = sorted((SRC.parents[1] / "notebooks").glob("*.ipynb"))
 CORE = sorted(p for p in SRC.glob("*.py") if p.name != "__init__.py")
 STUDY = sorted((SRC / "study").rglob("*.py"))
 #: Modules that are command lines, not libraries.
@@ -120,21 +123,102 @@ def test_importing_figures_does_not_choose_a_backend() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def _numbers(path: Path) -> set[float]:
+def _numbers(code: str) -> set[float]:
     return {
         float(n.value)
-        for n in ast.walk(ast.parse(path.read_text()))
+        for n in ast.walk(ast.parse(code))
         if isinstance(n, ast.Constant) and isinstance(n.value, int | float)
         and not isinstance(n.value, bool)
     }  # fmt: skip
 
 
-def test_the_papers_numbers_live_only_in_references_yaml() -> None:
-    refs = yaml.safe_load((SRC.parents[1] / "references.yaml").read_text())["table1"]
+def _paper_numbers() -> set[float]:
+    refs = yaml.safe_load((SRC / "study" / "references.yaml").read_text())["table1"]
     paper = {float(entry["value"]) for entry in refs.values()}
     assert len(paper) == 4
+    return paper
+
+
+def _notebook_code(path: Path) -> str:
+    cells = json.loads(path.read_text())["cells"]
+    return "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+
+
+def test_the_papers_numbers_live_only_in_references_yaml() -> None:
+    paper = _paper_numbers()
     for path in [*CORE, *STUDY]:
-        assert not (_numbers(path) & paper), f"{path.name} writes a Table I value"
+        assert not (_numbers(path.read_text()) & paper), f"{path.name} writes a Table I value"
+    assert NOTEBOOKS, "no notebooks found"
+    for path in NOTEBOOKS:
+        code = _notebook_code(path)
+        assert not (_numbers(code) & paper), f"{path.name} writes a Table I value"
+    # the check sees one: the calibration notebook's earlier `cen0 / 1.40e4 - 1`
+    assert _numbers("err = cen0 / 1.40e4 - 1") & paper
+
+
+def test_the_repositorys_references_yaml_is_the_packaged_one() -> None:
+    root = SRC.parents[1] / "references.yaml"
+    if not root.exists():
+        pytest.skip("not a source checkout")
+    assert root.resolve() == REFERENCES_PATH.resolve()
+
+
+#: Library modules that still locate the repository (owned elsewhere; see issue 15, item 7).
+LOCATES_REPOSITORY = {SRC / "study" / "experiment.py"}
+
+
+def _locates_repository(text: str) -> bool:
+    """Whether code climbs from ``__file__`` to the repository (``Path(__file__)...parents``)."""
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Attribute) and node.attr in ("parents", "parent"):
+            if "__file__" in ast.unparse(node.value):
+                return True
+    return False
+
+
+@pytest.mark.parametrize("path", [*CORE, *STUDY], ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_library_modules_never_locate_the_repository(path: Path) -> None:
+    if path in LOCATES_REPOSITORY:
+        pytest.skip("exempt until its owner passes the path in")
+    assert not _locates_repository(path.read_text()), f"{path.name} climbs from __file__"
+
+
+def test_the_repository_check_sees_a_climb() -> None:
+    assert _locates_repository('ROOT = Path(__file__).resolve().parents[3] / "x.yaml"')
+    assert _locates_repository("HERE = Path(__file__).parent")
+    assert not _locates_repository('PATH = Path(str(resources.files("coal") / "x.yaml"))')
+
+
+_DATA_READS = (
+    "import sys\n"
+    "opened = []\n"
+    "def hook(event, args):\n"
+    "    if event == 'open' and isinstance(args[0], str) and "
+    "args[0].endswith(('.yaml', '.yml', '.json', '.csv')) and '.dist-info' not in args[0]:\n"
+    "        opened.append(args[0])\n"
+    "sys.addaudithook(hook)\n"
+    "import {module}\n"
+    "print(repr(opened))\n"
+)
+
+
+def _data_files_read_by_import(module: str) -> list[str]:
+    out = subprocess.run(
+        [sys.executable, "-c", _DATA_READS.format(module=module)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    reads: list[str] = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    return reads
+
+
+def test_importing_the_calibration_reads_no_file() -> None:
+    assert _data_files_read_by_import("coal.study.calibration") == []
+    # the check sees a read at import: the claims derive their tolerances from Table I
+    assert any(
+        p.endswith("references.yaml") for p in _data_files_read_by_import("coal.study.claims")
+    )
 
 
 def test_the_public_api_is_exported_from_coal() -> None:

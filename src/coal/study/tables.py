@@ -20,6 +20,7 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from importlib import resources
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -49,8 +50,10 @@ __all__ = [
 #: The simulations of Table I, in the paper's column order (CIR after COO).
 RUNS: tuple[str, ...] = tuple(s.run_id for s in SCHEMES)
 
-#: The paper's published numbers: the one place they are written (the repository's root).
-REFERENCES_PATH = Path(__file__).resolve().parents[3] / "references.yaml"
+#: The paper's published numbers: the one place they are written, shipped as package data
+#: (the repository's ``references.yaml`` links to it). Workflow rules and notebooks pass
+#: their own path; this file is the default of the library's paper-derived constants.
+REFERENCES_PATH = Path(str(resources.files("coal.study") / "references.yaml"))
 
 #: No reference may be compared more loosely than this relative tolerance.
 MAX_TOLERANCE = 0.02
