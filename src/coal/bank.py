@@ -64,18 +64,7 @@ class ControllerBank:
     MAX_PLAYERS = 64
 
     #: Config keys that change the plant or a player's QP; the rest only drive the loop.
-    MPC_KEYS = (
-        "grid_size",
-        "sampling_time",
-        "input_max",
-        "source_max",
-        "horizon",
-        "state_weight",
-        "input_weight",
-        "setpoint",
-        "polish",
-        "qp_backend",
-    )
+    MPC_KEYS = Config.keys_read_by("grid", "plant", "mpc")
 
     def __init__(
         self,

@@ -21,8 +21,11 @@ from typing import Any, Literal
 
 import yaml
 
+Part = Literal["grid", "plant", "mpc", "loop", "bargaining", "report"]
+
 __all__ = [
     "DEFAULTS_PATH",
+    "PARTS",
     "SCHEMA_PATH",
     "SOLVER_KEYS",
     "Config",
@@ -39,6 +42,23 @@ SCHEMA_PATH = Path(str(_PACKAGE_DIR / "schema.yaml"))
 
 class ConfigError(ValueError):
     """A configuration value that is not allowed; the message names key, value and rule."""
+
+
+#: The parts of the model that read a config key, one tag per :class:`Config` field:
+#:
+#: * ``grid``: the paper's network (:func:`coal.network.network_from_config`); a custom
+#:   network replaces these keys;
+#: * ``plant``: the dynamics of eq. (15), read by the network and every player's model;
+#: * ``mpc``: a player's QP, eq. (2)-(4) and (9)-(11), and how it is solved;
+#: * ``loop``: the closed loop (:func:`coal.simulate.simulate`);
+#: * ``bargaining``: who merges and when (Sec. III; :mod:`coal.bargaining`), COO and CIR only;
+#: * ``report``: what Table I prints from a run; no run reads it.
+PARTS: tuple[Part, ...] = ("grid", "plant", "mpc", "loop", "bargaining", "report")
+
+
+def _read_by(part: Part, **kwargs: Any) -> Any:
+    """Return a dataclass field tagged with the part of the model that reads it."""
+    return dataclasses.field(metadata={"part": part}, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -100,25 +120,26 @@ class Config:
 
     """
 
-    grid_size: int | None
-    sampling_time: float
-    horizon: int
-    state_weight: float
-    input_weight: float
-    setpoint: float
-    initial_state: float
-    input_max: float | None
-    source_max: float | None
-    steps: int
-    bargaining_period: int
-    coalition_lifetime: int
-    pairing: Literal["random", "imbalance", "sequential"]
-    seed: int
-    standing_chi: Literal["index", "zero"]
-    table_cost: Literal["stage", "stage_plus_chi"]
-    polish: bool
+    # Each field is tagged once with the part of the model that reads it (:data:`PARTS`).
+    grid_size: int | None = _read_by("grid")
+    sampling_time: float = _read_by("plant")
+    horizon: int = _read_by("mpc")
+    state_weight: float = _read_by("mpc")
+    input_weight: float = _read_by("mpc")
+    setpoint: float = _read_by("mpc")
+    initial_state: float = _read_by("loop")
+    input_max: float | None = _read_by("grid")
+    source_max: float | None = _read_by("grid")
+    steps: int = _read_by("loop")
+    bargaining_period: int = _read_by("bargaining")
+    coalition_lifetime: int = _read_by("bargaining")
+    pairing: Literal["random", "imbalance", "sequential"] = _read_by("bargaining")
+    seed: int = _read_by("bargaining")
+    standing_chi: Literal["index", "zero"] = _read_by("bargaining")
+    table_cost: Literal["stage", "stage_plus_chi"] = _read_by("report")
+    polish: bool = _read_by("mpc")
     #: A solver key (:data:`SOLVER_KEYS`): how the QP data are built, not what they are.
-    qp_backend: Literal["direct", "cvxpy"] = "direct"
+    qp_backend: Literal["direct", "cvxpy"] = _read_by("mpc", default="direct")
 
     def __post_init__(self) -> None:
         validate_mapping(dataclasses.asdict(self))
@@ -131,6 +152,40 @@ class Config:
         solver produced it.
         """
         return {k: v for k, v in dataclasses.asdict(self).items() if k not in SOLVER_KEYS}
+
+    @classmethod
+    def part_of(cls, key: str) -> Part:
+        """Return the part of the model that reads config ``key`` (:data:`PARTS`).
+
+        Raises
+        ------
+        ConfigError
+            If ``key`` is not a config key.
+
+        """
+        for f in dataclasses.fields(cls):
+            if f.name == key:
+                part: Part = f.metadata["part"]
+                return part
+        allowed = ", ".join(f.name for f in dataclasses.fields(cls))
+        raise ConfigError(f"unknown config key {key!r}; allowed keys: {allowed}")
+
+    @classmethod
+    def keys_read_by(cls, *parts: Part) -> tuple[str, ...]:
+        """Return the config keys tagged with any of ``parts``, in field order.
+
+        Raises
+        ------
+        ConfigError
+            If a part is not one of :data:`PARTS`.
+
+        """
+        for part in parts:
+            if part not in PARTS:
+                raise ConfigError(
+                    f"unknown model part {part!r}; allowed: {', '.join(repr(p) for p in PARTS)}"
+                )
+        return tuple(f.name for f in dataclasses.fields(cls) if f.metadata["part"] in parts)
 
     def replace(self, **changes: Any) -> Config:
         """Return a validated copy with ``changes`` applied."""

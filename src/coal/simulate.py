@@ -30,7 +30,7 @@ from coal.scheme import SCHEMES, Scheme
 __all__ = ["SCHEMES", "ControllerBank", "network_from_config", "simulate"]
 
 #: Config keys that describe the paper's grid; a custom network replaces them.
-GRID_KEYS = ("grid_size", "input_max", "source_max")
+GRID_KEYS = Config.keys_read_by("grid")
 
 
 def network_from_config(config: Config) -> FlowNetwork:

@@ -50,6 +50,7 @@ __all__ = [
     "MIN_GAIN",
     "PLANT_KEYS",
     "SCREENED_CLAIMS",
+    "VARIABLES",
     "PointEvaluation",
     "SearchResult",
     "cen_estimate",
@@ -69,8 +70,9 @@ __all__ = [
 #: Table I's published entries, in the paper's order: every scheme but CIR (the paper
 #: prints no CIR numbers; its footnote says CIR coincides with COO).
 ENTRIES: tuple[str, ...] = tuple(s.label for s in SCHEMES if s.rule != "cir")
-#: Keys that change CEN and DEC (the plant and every player's QP).
-PLANT_KEYS: tuple[str, ...] = (
+#: The calibration variables: the keys whose values the paper leaves unstated and that
+#: Table I's fit decides (the seed is not one: random pairing averages over seeds).
+VARIABLES: tuple[str, ...] = (
     "sampling_time",
     "horizon",
     "state_weight",
@@ -78,14 +80,19 @@ PLANT_KEYS: tuple[str, ...] = (
     "source_max",
     "input_max",
     "steps",
-)
-#: Keys that change only the coalitional schemes.
-COO_KEYS: tuple[str, ...] = (
     "bargaining_period",
     "coalition_lifetime",
     "standing_chi",
     "table_cost",
     "pairing",
+)
+#: Variables that change CEN and DEC (the plant, every player's QP, the loop).
+PLANT_KEYS: tuple[str, ...] = tuple(
+    k for k in VARIABLES if Config.part_of(k) in ("grid", "plant", "mpc", "loop")
+)
+#: Variables that change only the coalitional schemes (the bargaining, the report).
+COO_KEYS: tuple[str, ...] = tuple(
+    k for k in VARIABLES if Config.part_of(k) in ("bargaining", "report")
 )
 #: Claims checked on every candidate: all but claim 4, which needs CIR runs
 #: (CIR's trajectories equal COO's, which claim 4 itself checks on the final runs).

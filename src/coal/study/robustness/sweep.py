@@ -60,9 +60,7 @@ __all__ = [
 SOLUTION_CACHE = 20_000
 _HAS_SOLUTION_CACHE = "solution_cache" in inspect.signature(ControllerBank).parameters
 #: Keys that a CEN or DEC run never reads (they drive only the bargaining or the report).
-_NOT_READ_BY_CEN_DEC = frozenset(
-    {"bargaining_period", "coalition_lifetime", "pairing", "seed", "standing_chi", "table_cost"}
-)
+_NOT_READ_BY_CEN_DEC = frozenset(Config.keys_read_by("bargaining", "report"))
 
 
 # ---------------------------------------------------------------- claim margins
