@@ -21,12 +21,24 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Flow", "FlowNetwork", "NetworkError", "grid_network", "load_network"]
+from coal.config import ConfigError
+
+if TYPE_CHECKING:
+    from coal.config import Config
+
+__all__ = [
+    "Flow",
+    "FlowNetwork",
+    "NetworkError",
+    "grid_network",
+    "load_network",
+    "network_from_config",
+]
 
 FloatArray = NDArray[np.float64]
 Link = tuple[int, int]
@@ -117,9 +129,7 @@ class FlowNetwork:
         if not self.a:
             object.__setattr__(self, "a", (1.0,) * self.n_nodes)
         if len(self.a) != self.n_nodes:
-            raise NetworkError(
-                f"a has {len(self.a)} entries, expected n_nodes = {self.n_nodes}"
-            )
+            raise NetworkError(f"a has {len(self.a)} entries, expected n_nodes = {self.n_nodes}")
         if self.positions and len(self.positions) != self.n_nodes:
             raise NetworkError(
                 f"positions has {len(self.positions)} entries, expected n_nodes = {self.n_nodes}"
@@ -508,6 +518,7 @@ def grid_network(
         input_max=input_max,
         positions=[(float(c), float(-r)) for r in range(G) for c in range(G)],
     )
+
     # from_links orders a node's outflows by link order; the grid's are up, down, left, right.
     def direction(f: Flow) -> tuple[int, int]:
         assert f.src is not None
@@ -537,6 +548,22 @@ NETWORK_KEYS: Mapping[str, str] = {
     "input_max": "upper bound of every neighbour flow, a number or null (optional)",
     "sampling_time": "Ts > 0 (optional, default: the config's sampling_time)",
 }
+
+
+def network_from_config(config: Config) -> FlowNetwork:
+    """Return the plant of the experiment: the paper's grid with the configured bounds.
+
+    Reads the config's ``grid`` and ``plant`` keys (:meth:`coal.config.Config.keys_read_by`).
+
+    Raises
+    ------
+    coal.config.ConfigError
+        If ``grid_size`` is null (the network then comes from elsewhere).
+
+    """
+    if config.grid_size is None:
+        raise ConfigError("grid_size is null: pass the network (simulate(..., network=...))")
+    return grid_network(config.grid_size, config.sampling_time, config.input_max, config.source_max)
 
 
 def load_network(path: str | Path, sampling_time: float = 1.0) -> FlowNetwork:
@@ -591,9 +618,7 @@ def network_from_mapping(data: Any, sampling_time: float = 1.0) -> FlowNetwork:
         raise NetworkError(f"must be a mapping with keys {', '.join(NETWORK_KEYS)}")
     unknown = sorted(str(k) for k in data if k not in NETWORK_KEYS)
     if unknown:
-        raise NetworkError(
-            f"unknown key {unknown[0]!r}; allowed keys: {', '.join(NETWORK_KEYS)}"
-        )
+        raise NetworkError(f"unknown key {unknown[0]!r}; allowed keys: {', '.join(NETWORK_KEYS)}")
     for key in ("nodes", "links", "sources"):
         if key not in data:
             raise NetworkError(f"key {key!r} is missing: {NETWORK_KEYS[key]}")

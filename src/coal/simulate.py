@@ -21,9 +21,9 @@ from coal._version import __version__
 from coal.bank import ControllerBank
 from coal.bargaining import BargainingEvent, Criterion, PairingRule
 from coal.coalitions import Structure
-from coal.config import Config, ConfigError
+from coal.config import Config
 from coal.controller import CoalitionalController
-from coal.network import FlowNetwork, grid_network
+from coal.network import FlowNetwork, network_from_config
 from coal.results import SimulationResult
 from coal.scheme import SCHEMES, Scheme
 
@@ -31,13 +31,6 @@ __all__ = ["SCHEMES", "ControllerBank", "network_from_config", "simulate"]
 
 #: Config keys that describe the paper's grid; a custom network replaces them.
 GRID_KEYS = Config.keys_read_by("grid")
-
-
-def network_from_config(config: Config) -> FlowNetwork:
-    """Return the plant of the experiment: the paper's grid with the configured bounds."""
-    if config.grid_size is None:
-        raise ConfigError("grid_size is null: pass the network (simulate(..., network=...))")
-    return grid_network(config.grid_size, config.sampling_time, config.input_max, config.source_max)
 
 
 def simulate(

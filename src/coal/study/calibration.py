@@ -39,9 +39,10 @@ from typing import Any, Literal
 import numpy as np
 
 from coal.config import Config
+from coal.network import network_from_config
 from coal.results import SimulationResult
 from coal.scheme import SCHEMES, Scheme
-from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.simulate import ControllerBank, simulate
 from coal.study.tables import REFERENCES_PATH, load_references
 
 __all__ = [

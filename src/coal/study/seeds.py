@@ -9,8 +9,9 @@ import numpy as np
 
 from coal.bank import ControllerBank
 from coal.config import Config
+from coal.network import network_from_config
 from coal.scheme import Scheme
-from coal.simulate import network_from_config, simulate
+from coal.simulate import simulate
 
 __all__ = ["seed_summary"]
 

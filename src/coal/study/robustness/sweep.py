@@ -41,8 +41,9 @@ import numpy as np
 
 from coal.config import Config
 from coal.mpc import SolverError
+from coal.network import network_from_config
 from coal.results import SimulationResult
-from coal.simulate import ControllerBank, network_from_config, simulate
+from coal.simulate import ControllerBank, simulate
 from coal.study.robustness.points import CLAIM_IDS, CONFIG_KEYS, ENTRIES, ERRORS
 from coal.study.robustness.space import Space, SpaceError
 
