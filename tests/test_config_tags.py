@@ -18,8 +18,8 @@ from coal.bank import ControllerBank
 from coal.config import PARTS, Config, ConfigError, load_config
 from coal.network import FlowNetwork
 from coal.simulate import GRID_KEYS, network_from_config, simulate
+from coal.study import batch
 from coal.study import calibration as cal
-from coal.study.robustness import sweep
 
 #: The lists as they were kept by hand before the tags.
 MPC_KEYS = {
@@ -56,7 +56,7 @@ def test_derived_lists_equal_the_hand_kept_ones() -> None:
     assert set(GRID_KEYS) == GRID
     assert set(cal.PLANT_KEYS) == PLANT_KEYS
     assert set(cal.COO_KEYS) == COO_KEYS
-    assert set(sweep._NOT_READ_BY_CEN_DEC) == NOT_READ_BY_CEN_DEC
+    assert set(batch._NOT_READ_BY_CEN_DEC) == NOT_READ_BY_CEN_DEC
 
 
 def test_the_calibration_variables_are_split_by_the_tags() -> None:

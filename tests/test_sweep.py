@@ -20,10 +20,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-import coal.study.robustness.sweep as sweep
+import coal.study.batch as batch_engine
 from coal.cli import main as coal_main
 from coal.config import load_config
 from coal.mpc import SolverError
+from coal.scheme import Scheme
 from coal.study.robustness.points import (
     COLUMNS,
     ENTRIES,
@@ -176,14 +177,14 @@ def test_random_pairing_is_the_seed_mean_with_its_spread(tmp_path: Path) -> None
 
 
 def test_a_failing_point_keeps_its_row(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    real = sweep.simulate
+    real = batch_engine.simulate
 
     def flaky(config, scheme, cost=None, **kw):  # type: ignore[no-untyped-def]
-        if config.coalition_lifetime == 3 and scheme == "coo":
+        if config.coalition_lifetime == 3 and Scheme.parse(scheme).rule == "coo":
             raise SolverError((0, 1), "MaxIterations", step=4, scheme="COO(a)")
         return real(config, scheme, cost, **kw)
 
-    monkeypatch.setattr(sweep, "simulate", flaky)
+    monkeypatch.setattr(batch_engine, "simulate", flaky)
     space = load_space(_space(tmp_path, {**SHORT, "coalition_lifetime": [2, 3, 4]}))
     rows = run_sweep(space)
     assert [r["point"] for r in rows] == [0, 1, 2]

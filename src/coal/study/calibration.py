@@ -43,6 +43,7 @@ from coal.network import network_from_config
 from coal.results import SimulationResult
 from coal.scheme import SCHEMES, Scheme
 from coal.simulate import ControllerBank, simulate
+from coal.study.batch import RunCache, table1_at
 from coal.study.tables import REFERENCES_PATH, load_references
 
 __all__ = [
@@ -303,33 +304,27 @@ def evaluate_point(
     from coal.study.claims import evaluate_claims  # derives its tolerances from Table I
 
     config = base.replace(**dict(overrides))
-    bank = ControllerBank(network_from_config(config), config)
     run_seeds = tuple(seeds) if config.pairing == "random" else (config.seed,)
     if not run_seeds:
         raise ValueError("random pairing needs at least one seed")
+    # a fresh cache per point: each point's runs share one bank, as they always have
+    schemes = [Scheme.parse(e) for e in entries]
+    at = table1_at(config, schemes, RunCache(), run_seeds, trajectory_seed=run_seeds[0])
     table: dict[str, float] = {}
     spread: dict[str, float] = {}
     per_seed: dict[str, list[float]] = {}
     extras: dict[str, float] = {}
     figure_runs: dict[str, SimulationResult] = {}
-    for entry in entries:
-        scheme = Scheme.parse(entry)
-        if not scheme.coalitional:
-            r = simulate(config, scheme, bank=bank)
-            values = [r.table_cost]
-            figure_runs[entry] = r
-        else:
-            values, links, stage, with_chi = [], [], [], []
-            for s in run_seeds:
-                r = simulate(config.replace(seed=s), scheme, bank=bank)
-                figure_runs.setdefault(entry, r)
-                values.append(r.table_cost)
-                links.append(float(r.n_enabled_links.mean()))
-                stage.append(r.accumulated_cost)
-                with_chi.append(r.accumulated_cost_with_chi)
-            extras[f"{entry} links"] = float(np.mean(links))
-            extras[f"{entry} stage"] = float(np.mean(stage))
-            extras[f"{entry} with_chi"] = float(np.mean(with_chi))
+    for entry, scheme in zip(entries, schemes, strict=True):
+        e = at[scheme]
+        figure_runs[entry] = e.run
+        values = e.table(config)
+        if scheme.coalitional:
+            extras[f"{entry} links"] = float(np.mean([c.mean_links for c in e.costs]))
+            extras[f"{entry} stage"] = float(np.mean([c.accumulated_cost for c in e.costs]))
+            extras[f"{entry} with_chi"] = float(
+                np.mean([c.accumulated_cost_with_chi for c in e.costs])
+            )
         per_seed[entry] = [float(v) for v in values]
         table[entry] = float(np.mean(values))
         spread[entry] = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0

@@ -5,13 +5,12 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-import numpy as np
-
 from coal.bank import ControllerBank
 from coal.config import Config
 from coal.network import network_from_config
 from coal.scheme import Scheme
 from coal.simulate import simulate
+from coal.study.batch import RunCosts, seed_record
 
 __all__ = ["seed_summary"]
 
@@ -25,7 +24,8 @@ def seed_summary(
 ) -> dict[str, Any]:
     """Run ``scheme`` once per pairing seed and summarise the accumulated costs.
 
-    The controllers are compiled once and shared by all seeds.
+    The controllers are compiled once and shared by all seeds; the record is
+    :func:`coal.study.batch.seed_record`'s, the one the sweep builds too.
 
     Returns
     -------
@@ -39,22 +39,6 @@ def seed_summary(
     seeds = [int(s) for s in seeds]
     if bank is None:
         bank = ControllerBank(network_from_config(config), config)
-    stage, with_chi = [], []
-    for s in seeds:
-        r = simulate(config.replace(seed=s), scheme, bank=bank)
-        stage.append(r.accumulated_cost)
-        with_chi.append(r.accumulated_cost_with_chi)
-    table = np.asarray(with_chi if config.table_cost == "stage_plus_chi" else stage)
-    return {
-        "scheme": scheme.rule,
-        "cost": scheme.cost,
-        "seeds": seeds,
-        "accumulated_cost": stage,
-        "accumulated_cost_with_chi": with_chi,
-        "table_cost": config.table_cost,
-        "mean": float(table.mean()),
-        "std": float(table.std(ddof=1)) if len(seeds) > 1 else 0.0,
-        "min": float(table.min()),
-        "max": float(table.max()),
-        "config": config.to_dict(),
-    }
+    # every seed is run, as asked (the workflow asks a deterministic pairing for one seed)
+    costs = [RunCosts.of(simulate(config.replace(seed=s), scheme, bank=bank)) for s in seeds]
+    return {**seed_record(config, scheme, seeds, costs), "config": config.to_dict()}

@@ -19,18 +19,14 @@ writes them):
   its row, with NaN where nothing could be computed);
 * the point's wall and CPU seconds in the batch.
 
-A batch shares, between its points, the import, one
-:class:`~coal.simulate.ControllerBank` per distinct MPC data
-(:attr:`ControllerBank.MPC_KEYS`; points sharing a bank run consecutively, so
-the bank's caches carry over) and every run whose inputs are identical: CEN and
-DEC do not depend on the bargaining keys, no run depends on ``table_cost``, and
-only random pairing depends on the seed.
+A :class:`Batch` is :class:`coal.study.batch.RunCache`: its points share the import,
+one :class:`~coal.bank.ControllerBank` per distinct MPC data (points sharing a
+bank run consecutively, so the bank's caches carry over) and every run whose
+inputs are identical; Table I at each point is :func:`coal.study.batch.table1_at`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -41,9 +37,9 @@ import numpy as np
 
 from coal.config import Config
 from coal.mpc import SolverError
-from coal.network import network_from_config
 from coal.results import SimulationResult
-from coal.simulate import ControllerBank, simulate
+from coal.scheme import Scheme
+from coal.study.batch import RunCache, seed_record, table1_at
 from coal.study.robustness.points import CLAIM_IDS, CONFIG_KEYS, ENTRIES, ERRORS
 from coal.study.robustness.space import Space, SpaceError
 
@@ -59,9 +55,6 @@ __all__ = [
 #: Solutions a bank keeps across runs (same player, bit-identical state: no re-solve). CIR
 #: after COO, and runs that differ only in lifetime or pairing, revisit COO's states.
 SOLUTION_CACHE = 20_000
-_HAS_SOLUTION_CACHE = "solution_cache" in inspect.signature(ControllerBank).parameters
-#: Keys that a CEN or DEC run never reads (they drive only the bargaining or the report).
-_NOT_READ_BY_CEN_DEC = frozenset(Config.keys_read_by("bargaining", "report"))
 
 
 # ---------------------------------------------------------------- claim margins
@@ -83,7 +76,7 @@ def claim_margins(
 # ---------------------------------------------------------------- one batch
 
 
-class Batch:
+class Batch(RunCache):
     """What the points of one batch share: banks, runs, and the published values.
 
     Parameters
@@ -99,91 +92,10 @@ class Batch:
     def __init__(self, references: str | Path, pairing_seeds: Sequence[int]) -> None:
         from coal.study.tables import load_references
 
+        super().__init__(solution_cache=SOLUTION_CACHE)
         refs = load_references(references)
         self.paper = {col: refs[label].value for col, (label, _, _) in ENTRIES.items()}
         self.pairing_seeds = tuple(int(s) for s in pairing_seeds)
-        self._bank_key: tuple[Any, ...] | None = None
-        self._bank: ControllerBank | None = None
-        self._runs: dict[tuple[Any, ...], SimulationResult | SolverError] = {}
-        self._costs: dict[tuple[Any, ...], tuple[float, float] | SolverError] = {}
-        self.n_banks = 0
-        self.n_simulations = 0
-
-    @staticmethod
-    def bank_key(config: Config) -> tuple[Any, ...]:
-        """Return the MPC data that decides whether two points can share a bank."""
-        return tuple(getattr(config, k) for k in ControllerBank.MPC_KEYS)
-
-    def bank(self, config: Config) -> ControllerBank:
-        """Return the bank for ``config``: the current one if compatible, else a new one."""
-        key = self.bank_key(config)
-        if self._bank is None or key != self._bank_key:
-            network = network_from_config(config)
-            if _HAS_SOLUTION_CACHE:  # a state revisited by a later run is not solved again
-                self._bank = ControllerBank(network, config, solution_cache=SOLUTION_CACHE)
-            else:
-                self._bank = ControllerBank(network, config)
-            self._bank_key = key
-            self.n_banks += 1
-        return self._bank
-
-    @staticmethod
-    def run_key(config: Config, scheme: str, cost: str | None) -> tuple[Any, ...]:
-        """Everything the run reads: two runs with the same key are the same run."""
-        d = config.to_dict()
-        del d["table_cost"]  # only chooses which of the two accumulated costs is reported
-        if scheme in ("cen", "dec"):
-            d = {k: v for k, v in d.items() if k not in _NOT_READ_BY_CEN_DEC}
-        elif d["pairing"] != "random":
-            del d["seed"]  # only random pairing draws from the seed
-        return (scheme, cost, *sorted(d.items()))
-
-    def run(self, config: Config, scheme: str, cost: str | None) -> SimulationResult:
-        """Return the run of ``scheme`` at ``config``, simulated once per batch.
-
-        The result's ``config`` is ``config``'s (a shared run may have been
-        simulated under another ``table_cost`` or lifetime, which it never read).
-        """
-        key = self.run_key(config, scheme, cost)
-        r = self._runs.get(key)
-        if r is None:
-            try:
-                r = simulate(config, scheme, cost, bank=self.bank(config))
-                self.n_simulations += 1
-            except SolverError as exc:
-                r = exc
-            self._runs[key] = r
-        if isinstance(r, SolverError):
-            raise r
-        return dataclasses.replace(r, config=config.to_dict())
-
-    def costs(self, config: Config, scheme: str, cost: str | None) -> tuple[float, float]:
-        """Return ``(accumulated_cost, accumulated_cost_with_chi)`` of a run (not kept whole)."""
-        key = self.run_key(config, scheme, cost)
-        c = self._costs.get(key)
-        if c is None:
-            try:
-                r = self.run_uncached(config, scheme, cost)
-                c = (r.accumulated_cost, r.accumulated_cost_with_chi)
-            except SolverError as exc:
-                c = exc
-            self._costs[key] = c
-        if isinstance(c, SolverError):
-            raise c
-        return c
-
-    def run_uncached(self, config: Config, scheme: str, cost: str | None) -> SimulationResult:
-        """Simulate without keeping the result (a seed that only enters a mean)."""
-        key = self.run_key(config, scheme, cost)
-        r = self._runs.get(key)
-        if isinstance(r, SimulationResult):
-            return r
-        self.n_simulations += 1
-        return simulate(config, scheme, cost, bank=self.bank(config))
-
-
-def _table(config: Config, stage: float, with_chi: float) -> float:
-    return with_chi if config.table_cost == "stage_plus_chi" else stage
 
 
 def evaluate_row(config: Config, batch: Batch) -> dict[str, Any]:
@@ -203,39 +115,22 @@ def evaluate_row(config: Config, batch: Batch) -> dict[str, Any]:
         row[col] = math.nan
     row["max_abs_err"] = math.nan
     row.update({f"claim_{i}": math.nan for i in CLAIM_IDS})
-    seeds = batch.pairing_seeds if config.pairing == "random" else (config.seed,)
+    schemes = {col: Scheme.of(scheme, cost) for col, (_, scheme, cost) in ENTRIES.items()}
     try:
         results: dict[str, SimulationResult] = {}
         summaries: dict[str, dict[str, Any]] = {}
-        for col, (label, scheme, cost) in ENTRIES.items():
-            if cost is None:
-                r = batch.run(config, scheme, None)
-                results[label] = r
-                row[col] = _table(config, r.accumulated_cost, r.accumulated_cost_with_chi)
-                continue
-            # the run the trajectory claims read (and the figures would show): at `seed`
-            results[label] = batch.run(config, scheme, cost)
-            stage, with_chi = [], []
-            for s in seeds:
-                st, wc = batch.costs(config.replace(seed=s), scheme, cost)
-                stage.append(st)
-                with_chi.append(wc)
-            table = np.asarray([_table(config, a, b) for a, b in zip(stage, with_chi, strict=True)])
-            row[col] = float(table.mean())
-            row[f"{col}_std"] = float(table.std(ddof=1)) if len(seeds) > 1 else 0.0
-            # the same record as `coal seeds` (coal.study.seeds.seed_summary) writes
-            summaries[label] = {
-                "scheme": scheme,
-                "cost": cost,
-                "seeds": list(seeds),
-                "accumulated_cost": stage,
-                "accumulated_cost_with_chi": with_chi,
-                "table_cost": config.table_cost,
-                "mean": row[col],
-                "std": row[f"{col}_std"],
-            }
+        for col, scheme in schemes.items():  # one at a time: a failure keeps the entries before
+            entry = table1_at(config, [scheme], batch, batch.pairing_seeds)[scheme]
+            results[scheme.label] = entry.run
+            values = np.asarray(entry.table(config))
+            row[col] = float(values.mean())
+            if scheme.coalitional:
+                row[f"{col}_std"] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
+                # the same record as `coal seeds` (coal.study.seeds.seed_summary) writes
+                summaries[scheme.label] = seed_record(config, scheme, entry.seeds, entry.costs)
         for cost in ("a", "b"):
-            results[f"CIR({cost})"] = batch.run(config, "cir", cost)
+            cir = Scheme("cir", cost)
+            results[cir.label] = batch.run(config, cir)
     except SolverError as exc:
         row["status"] = f"SolverError: {exc}"
         _errors(row, batch)
