@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -82,6 +84,22 @@ def test_library_modules_hold_no_argparse_entry_point(path: Path) -> None:
         pytest.skip("a command-line module")
     assert "argparse" not in _imports(path), f"{path.name} builds a command line"
     assert "__main__" not in path.read_text(), f"{path.name} is runnable as a script"
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: p.name)
+def test_no_core_module_imports_matplotlib(path: Path) -> None:
+    assert "matplotlib" not in {n.split(".")[0] for n in _imports(path)}, path.name
+
+
+def test_matplotlib_is_a_dependency_of_the_study_only() -> None:
+    project = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["project"]
+
+    def names(reqs: list[str]) -> set[str]:
+        return {re.split(r"[\s<>=!~\[;]", r, maxsplit=1)[0].lower() for r in reqs}
+
+    assert "matplotlib" not in names(project["dependencies"])
+    assert "matplotlib" in names(project["optional-dependencies"]["study"])
+    assert "numpy" in names(project["dependencies"])  # the parse sees a core dependency
 
 
 def test_importing_coal_loads_neither_the_study_nor_cvxpy_nor_pyplot() -> None:
