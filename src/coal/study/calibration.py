@@ -856,3 +856,19 @@ def chosen_markdown(record: Mapping[str, Any], written_to: str | Path) -> str:
         + ", ".join(f"{k} {pct(v)}" for k, v in record["relative_errors"].items())
         + f"  \nWritten to `{written_to}` in {record['runtime_s']:.0f} s."
     )
+
+
+def plant_markdown(best: PointEvaluation) -> str:
+    """Describe stage 1's best plant point and its CEN and DEC errors."""
+    o = best.overrides
+    return (
+        f"Best plant point: q = {o['state_weight']}, source_max = {o['source_max']}: "
+        f"CEN {pct(best.errors['CEN'])}, DEC {pct(best.errors['DEC'])}."
+    )
+
+
+def slopes_markdown(slopes: Mapping[str, float]) -> str:
+    """Describe :func:`sensitivity_slopes` in percentage points."""
+    return "Largest change of any entry's error per variable (over its sweep): " + ", ".join(
+        f"{k}: {100 * v:.2f} pp" for k, v in slopes.items()
+    )
