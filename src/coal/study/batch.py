@@ -31,8 +31,20 @@ from coal.results import SimulationResult
 from coal.scheme import Scheme
 from coal.simulate import simulate
 
-__all__ = ["Entry", "RunCache", "RunCosts", "seed_record", "table1_at", "table_value"]
+__all__ = [
+    "SOLUTION_CACHE",
+    "Entry",
+    "RunCache",
+    "RunCosts",
+    "seed_record",
+    "table1_at",
+    "table_value",
+]
 
+#: Solutions a batch's bank keeps across runs (same player, bit-identical state: no
+#: re-solve). CIR after COO, and runs that differ only in lifetime or pairing, revisit
+#: COO's states.
+SOLUTION_CACHE = 20_000
 #: Keys that a CEN or DEC run never reads (they drive only the bargaining or the report).
 _NOT_READ_BY_CEN_DEC = frozenset(Config.keys_read_by("bargaining", "report"))
 

@@ -39,7 +39,7 @@ from coal.config import Config
 from coal.mpc import SolverError
 from coal.results import SimulationResult
 from coal.scheme import Scheme
-from coal.study.batch import RunCache, seed_record, table1_at
+from coal.study.batch import SOLUTION_CACHE, RunCache, seed_record, table1_at
 from coal.study.robustness.points import CLAIM_IDS, CONFIG_KEYS, ENTRIES, ERRORS
 from coal.study.robustness.space import Space, SpaceError
 
@@ -51,11 +51,6 @@ __all__ = [
     "run_points",
     "run_sweep",
 ]
-
-#: Solutions a bank keeps across runs (same player, bit-identical state: no re-solve). CIR
-#: after COO, and runs that differ only in lifetime or pairing, revisit COO's states.
-SOLUTION_CACHE = 20_000
-
 
 # ---------------------------------------------------------------- claim margins
 
