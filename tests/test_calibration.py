@@ -124,7 +124,7 @@ def test_evaluate_points_parallel_matches_serial() -> None:
 
 def test_refine_keeps_improvements_only() -> None:
     base = _small_base()
-    start = cal.evaluate_point(base, {"horizon": 3, "pairing": "sequential"}, entries=cal.ENTRIES)
+    start = cal.evaluate_point(base, {"horizon": 3, "pairing": "sequential"}, entries=cal.LABELS)
     best, evaluated = cal.refine(base, start, {"horizon": [2, 4]}, processes=1, min_gain=0.0)
     assert len(evaluated) == 2
     assert cal.rank_key(best) <= cal.rank_key(start)

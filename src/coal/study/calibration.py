@@ -48,7 +48,7 @@ from coal.study.tables import REFERENCES_PATH, load_references
 
 __all__ = [
     "COO_KEYS",
-    "ENTRIES",
+    "LABELS",
     "MIN_GAIN",
     "PLANT_KEYS",
     "SCREENED_CLAIMS",
@@ -69,9 +69,9 @@ __all__ = [
     "staged_search",
 ]
 
-#: Table I's published entries, in the paper's order: every scheme but CIR (the paper
+#: The labels of Table I's published entries, in the paper's order: every scheme but CIR (the paper
 #: prints no CIR numbers; its footnote says CIR coincides with COO).
-ENTRIES: tuple[str, ...] = tuple(s.label for s in SCHEMES if s.rule != "cir")
+LABELS: tuple[str, ...] = tuple(s.label for s in SCHEMES if s.rule != "cir")
 #: The calibration variables: the keys whose values the paper leaves unstated and that
 #: Table I's fit decides (the seed is not one: random pairing averages over seeds).
 VARIABLES: tuple[str, ...] = (
@@ -112,14 +112,14 @@ def paper_table1(path: str | Path) -> dict[str, float]:
     ------
     ValueError
         If the file is not a valid references file (:func:`coal.study.tables.load_references`)
-        or its entries are not :data:`ENTRIES`.
+        or its entries are not :data:`LABELS`.
 
     """
     table = {label: ref.value for label, ref in load_references(path).items()}
-    if tuple(table) != ENTRIES:
+    if tuple(table) != LABELS:
         raise ValueError(
             f"references {str(path)!r}: entries {list(table)} are not allowed: "
-            f"Table I has {list(ENTRIES)}, in that order"
+            f"Table I has {list(LABELS)}, in that order"
         )
     return table
 
@@ -291,7 +291,7 @@ def evaluate_point(
     base: Config,
     overrides: Mapping[str, Any],
     seeds: Sequence[int] = tuple(range(10)),
-    entries: Sequence[str] = ENTRIES,
+    entries: Sequence[str] = LABELS,
     reference: Mapping[str, float] | None = None,
 ) -> PointEvaluation:
     """Simulate the requested Table I ``entries`` at ``base`` with ``overrides``.
@@ -329,7 +329,7 @@ def evaluate_point(
         table[entry] = float(np.mean(values))
         spread[entry] = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
     screened: dict[str, bool] = {}
-    if set(ENTRIES) <= set(figure_runs):
+    if set(LABELS) <= set(figure_runs):
         summaries = {
             e: {"table_cost": "stage", "accumulated_cost": per_seed[e]}
             for e in ("COO(a)", "COO(b)")
@@ -362,7 +362,7 @@ def evaluate_points(
     base: Config,
     points: Sequence[Mapping[str, Any]],
     seeds: Sequence[int] = tuple(range(10)),
-    entries: Sequence[str] = ENTRIES,
+    entries: Sequence[str] = LABELS,
     processes: int = 2,
     progress: Callable[[int, int], None] | None = None,
     reference: Mapping[str, float] | None = None,
@@ -483,7 +483,7 @@ def staged_search(
     )
     ranked = sorted(stage1, key=lambda p: p.score(kind))[: max(top_k, 1)]
     coo_points = [{**p.overrides, **c} for p in ranked for c in grid(**coo_axes)]
-    stage2 = evaluate_points(base, coo_points, seeds, ENTRIES, processes, report("coo"), reference)
+    stage2 = evaluate_points(base, coo_points, seeds, LABELS, processes, report("coo"), reference)
     best = min(stage2, key=lambda p: rank_key(p, kind))
     stage3: list[PointEvaluation] = []
     if refine_axes:
@@ -522,7 +522,7 @@ def refine(
         cands = [{**best.overrides, key: v} for v in values if best.overrides.get(key) != v]
         if not cands:
             continue
-        trial = evaluate_points(base, cands, seeds, ENTRIES, processes, progress, reference)
+        trial = evaluate_points(base, cands, seeds, LABELS, processes, progress, reference)
         evaluated.extend(trial)
         winner = min(trial, key=lambda p: rank_key(p, kind))
         (f_w, s_w), (f_b, s_b) = rank_key(winner, kind), rank_key(best, kind)
@@ -537,7 +537,7 @@ def one_at_a_time(
     axes: Mapping[str, Sequence[Any]],
     seeds: Sequence[int] = tuple(range(10)),
     processes: int = 2,
-    entries: Sequence[str] = ENTRIES,
+    entries: Sequence[str] = LABELS,
     reference: Mapping[str, float] | None = None,
 ) -> dict[str, list[PointEvaluation]]:
     """One-at-a-time sweeps: for each key, vary it over ``axes[key]`` holding ``point`` fixed.
@@ -666,7 +666,7 @@ def compare_pairings(
 ) -> list[PointEvaluation]:
     """All four entries at the chosen point under each of :data:`PAIRINGS`."""
     points = [{**best.overrides, "pairing": p} for p in PAIRINGS]
-    return evaluate_points(base, points, seeds, ENTRIES, processes, None, reference)
+    return evaluate_points(base, points, seeds, LABELS, processes, None, reference)
 
 
 def sensitivity_axes(best: PointEvaluation, quick: bool = False) -> dict[str, list[Any]]:
@@ -690,7 +690,7 @@ def sensitivity_slopes(
 ) -> dict[str, float]:
     """Largest change of any entry's relative error over each variable's sweep."""
     return {
-        key: max(abs(e.errors[k] - best.errors[k]) for e in evs for k in ENTRIES)
+        key: max(abs(e.errors[k] - best.errors[k]) for e in evs for k in LABELS)
         for key, evs in sens.items()
     }
 
@@ -805,7 +805,7 @@ def points_markdown(points: Iterable[PointEvaluation], keys: Sequence[str], kind
     head = "| " + " | ".join(keys) + " | CEN | DEC | COO(a) | COO(b) | max | claims |"
     rows = [head, "|" + "---|" * (len(keys) + 6)]
     for p in points:
-        cells = [str(p.overrides.get(k)) for k in keys] + [pct(p.errors[k]) for k in ENTRIES]
+        cells = [str(p.overrides.get(k)) for k in keys] + [pct(p.errors[k]) for k in LABELS]
         cells += [f"{100 * p.score(kind):.2f}%", claims_cell(p)]
         rows.append("| " + " | ".join(cells) + " |")
     return "\n".join(rows)
@@ -818,7 +818,7 @@ def pairings_markdown(pairings: Iterable[PointEvaluation], kind: Kind) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in pairings:
-        cells = [p.overrides["pairing"], str(len(p.seeds))] + [pct(p.errors[k]) for k in ENTRIES]
+        cells = [p.overrides["pairing"], str(len(p.seeds))] + [pct(p.errors[k]) for k in LABELS]
         cells += [f"{p.spread[k]:.0f}" for k in ("COO(a)", "COO(b)")]
         cells += [f"{100 * p.score(kind):.2f}%", claims_cell(p)]
         rows.append("| " + " | ".join(cells) + " |")

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from coal.study.calibration import ENTRIES, Kind, PointEvaluation
+from coal.study.calibration import LABELS, Kind, PointEvaluation
 
 __all__ = ["plot_coo_stage", "plot_plant_stage", "plot_seed_spread", "plot_sensitivity"]
 
@@ -93,7 +93,7 @@ def plot_sensitivity(
     for ax, (key, evs) in zip(panels[0], sens.items(), strict=True):
         allp = sorted([*evs, best], key=lambda e: e.overrides[key])
         xs = [e.overrides[key] for e in allp]
-        for entry in ENTRIES:
+        for entry in LABELS:
             ax.plot(xs, [100 * e.errors[entry] for e in allp], "o-", label=entry)
         ax.axvline(best.overrides[key], color="k", lw=0.5)
         ax.axhspan(-1, 1, color="g", alpha=0.1)
