@@ -182,15 +182,17 @@ def test_the_repositorys_references_yaml_is_the_packaged_one() -> None:
 
 
 #: Library modules that still locate the repository (owned elsewhere; see issue 15, item 7).
-LOCATES_REPOSITORY = {SRC / "study" / "experiment.py"}
+LOCATES_REPOSITORY = {SRC / "study" / "experiment.py", SRC / "study" / "notebook.py"}
 
 
 def _locates_repository(text: str) -> bool:
-    """Whether code climbs from ``__file__`` to the repository (``Path(__file__)...parents``)."""
+    """Whether code climbs from ``__file__`` (``Path(__file__)...parents``) or imports a root."""
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, ast.Attribute) and node.attr in ("parents", "parent"):
             if "__file__" in ast.unparse(node.value):
                 return True
+        if isinstance(node, ast.ImportFrom) and any(a.name == "REPO_ROOT" for a in node.names):
+            return True
     return False
 
 
@@ -204,6 +206,7 @@ def test_library_modules_never_locate_the_repository(path: Path) -> None:
 def test_the_repository_check_sees_a_climb() -> None:
     assert _locates_repository('ROOT = Path(__file__).resolve().parents[3] / "x.yaml"')
     assert _locates_repository("HERE = Path(__file__).parent")
+    assert _locates_repository("from coal.study.experiment import REPO_ROOT")
     assert not _locates_repository('PATH = Path(str(resources.files("coal") / "x.yaml"))')
 
 
