@@ -179,3 +179,45 @@ def test_calibrated_point_reproduces_table1_within_half_percent() -> None:
     # there (COO(a)'s far nodes never settle; COO(b)'s errors have no gradient beyond 1 %)
     assert ev.claims == {"1": True, "2": True, "3": True, "5": False, "6": False, "7": True}
     assert not ev.feasible
+
+
+def test_paper_table1_reads_the_given_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from coal.study.tables import REFERENCES_PATH
+
+    text = REFERENCES_PATH.read_text().replace("value: 1.40e+4", "value: 1.41e+4")
+    (tmp_path / "refs.yaml").write_text(text)
+    assert cal.paper_table1(tmp_path / "refs.yaml")["CEN"] == 14100.0
+    assert cal.PAPER_TABLE1["CEN"] != 14100.0  # the packaged one is untouched
+    swapped = text.replace("  CEN:", "  XEN:")
+    (tmp_path / "bad.yaml").write_text(swapped)
+    with pytest.raises(ValueError, match=r"entries \['XEN'.*Table I has \['CEN'"):
+        cal.paper_table1(tmp_path / "bad.yaml")
+
+
+@pytest.mark.slow
+def test_the_notebook_takes_its_numbers_from_the_references_parameter(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from coal.study.tables import REFERENCES_PATH
+
+    repo = Path(__file__).resolve().parents[1]
+    refs = tmp_path / "refs.yaml"
+    refs.write_text(REFERENCES_PATH.read_text().replace("value: 4.68e+4", "value: 4.70e+4"))
+    out = tmp_path / "calibration.json"
+    env = {**os.environ, "JUPYTER_PATH": str(Path(sys.prefix) / "share" / "jupyter"),
+           "JUPYTER_PLATFORM_DIRS": "1", "MPLBACKEND": "Agg"}  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "papermill", "-k", "coal", "--no-progress-bar",
+         str(repo / "notebooks/calibration.ipynb"), str(tmp_path / "out.ipynb"),
+         "-p", "quick", "True", "-p", "n_seeds", "1", "-p", "processes", "1",
+         "-p", "out_json", str(out), "-p", "references", str(refs)],
+        check=True, capture_output=True, cwd=tmp_path, env=env, timeout=600,
+    )  # fmt: skip
+    record = json.loads(out.read_text())
+    assert record["reference"]["DEC"] == 47000.0
+    dec = record["table"]["DEC"]
+    assert record["relative_errors"]["DEC"] == pytest.approx(dec / 47000.0 - 1, rel=1e-12)
