@@ -68,7 +68,9 @@ class Config:
     The allowed values are the package's ``coal/config/schema.yaml`` (``coal keys``
     lists them); the reasons behind the defaults are in ``coal/config/defaults.yaml``
     (both in ``src/coal/config/``). Build instances with :func:`load_config` or
-    :meth:`replace`, which validate; the constructor validates as well.
+    :meth:`replace`, which validate; the constructor validates as well. Each field
+    is tagged once with the part of the model that reads it (:data:`PARTS`); every
+    list of keys "read by X" derives from the tags (:meth:`keys_read_by`).
 
     Attributes
     ----------
