@@ -221,3 +221,20 @@ def test_the_notebook_takes_its_numbers_from_the_references_parameter(tmp_path) 
     assert record["reference"]["DEC"] == 47000.0
     dec = record["table"]["DEC"]
     assert record["relative_errors"]["DEC"] == pytest.approx(dec / 47000.0 - 1, rel=1e-12)
+
+
+def test_the_committed_record_is_byte_stable() -> None:
+    """results/calibration.json holds no wall time and every float at the committed precision,
+    so a rerun of the rule rewrites it byte for byte (a float printed with every digit, or a
+    runtime, would dirty the tree on every run and on every CPU)."""
+    import json
+    from pathlib import Path
+
+    from coal.study.precision import stable_json
+
+    path = Path(__file__).resolve().parents[1] / "results" / "calibration.json"
+    text = path.read_text()
+    record = json.loads(text)
+    assert not [k for k in record if "runtime" in k or k.endswith("_s")], sorted(record)
+    assert stable_json(record) == text
+

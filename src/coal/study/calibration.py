@@ -756,12 +756,13 @@ def calibration_record(
     sens: Mapping[str, Sequence[PointEvaluation]],
     stages: tuple[Sequence[PointEvaluation], Sequence[PointEvaluation], Sequence[PointEvaluation]],
     seeds: Sequence[int],
-    runtime_s: float,
 ) -> dict[str, Any]:
     """Return the calibration's JSON record (``results/calibration.json``), in its key order.
 
     ``source`` names what produced it (the notebook); ``stages`` are the plant,
-    bargaining and refinement stages; ``claims`` are :func:`final_claims`.
+    bargaining and refinement stages; ``claims`` are :func:`final_claims`. The record
+    holds no wall time, so that a rerun rewrites the committed file byte for byte (write it
+    with :func:`coal.study.precision.stable_json`).
     """
     stage1, stage2, stage3 = stages
     return {
@@ -783,7 +784,6 @@ def calibration_record(
             "refine_stage": [p.to_dict() for p in stage3],
         },
         "seeds": list(seeds),
-        "runtime_s": runtime_s,
     }
 
 
@@ -847,14 +847,14 @@ def claims_markdown(claims: Iterable[Any]) -> str:
     return "\n".join(f"- claim {c.id}: **{verdict[c.passed]}**: {c.statement}" for c in claims)
 
 
-def chosen_markdown(record: Mapping[str, Any], written_to: str | Path) -> str:
+def chosen_markdown(record: Mapping[str, Any], written_to: str | Path, runtime_s: float) -> str:
     """Describe the chosen set and its errors, from a :func:`calibration_record`."""
     return (
         "**Chosen:** "
         + ", ".join(f"`{k}` = {v}" for k, v in record["chosen"].items())
         + "  \n**Errors vs Table I:** "
         + ", ".join(f"{k} {pct(v)}" for k, v in record["relative_errors"].items())
-        + f"  \nWritten to `{written_to}` in {record['runtime_s']:.0f} s."
+        + f"  \nWritten to `{written_to}` in {runtime_s:.0f} s."
     )
 
 
