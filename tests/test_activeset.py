@@ -208,8 +208,7 @@ def _cached_margin(solver: ActiveSetSolver, key: bytes, x0: np.ndarray) -> tuple
     maps = solver._sets[key]
     assert maps is not None and maps.Xx is not None
     b = solver.qp.b(x0)
-    u, lam = maps.Ux @ x0 + maps.u0, maps.Lx @ x0 + maps.l0
-    z, cheap = solver._certify(maps, x0, b, u, lam)
+    z, cheap = solver._certify(maps, x0, b, maps.UL @ x0 + maps.ul0)
     return cheap, _certificate(solver.qp, z, b)
 
 

@@ -12,7 +12,10 @@ can start from any working set. Each player owns a DAQP workspace
 (:meth:`ActiveSetSolver.new_model`), so its next solve starts from the working
 set of its own previous one - the last step's, or its last solve in the same
 bargaining round - which in closed loop is usually already optimal (one
-iteration, a few microseconds). DAQP returns an exact vertex of its working
+iteration, a few microseconds). Before DAQP, a solve tries the working set of the
+player's last certified solve (:class:`Workspace`): its exact point at the new
+``x0`` is one cached affine map, and if it is consistent and certified it is the
+optimum (the QP is strictly convex), with no DAQP call at all. DAQP returns an exact vertex of its working
 set: flows on an active bound are set exactly to the bound (no interior-point
 leak, so no polish is needed), the states follow from the integrator chain, and
 the point with its multipliers is accepted only if it satisfies the KKT
@@ -41,7 +44,14 @@ from numpy.typing import NDArray
 from coal.polish import EXACT_TOL, POLISH_TOL
 from coal.qp import QPData
 
-__all__ = ["DAQP_SETTINGS", "ActiveSetSolver", "WorkingSet", "blocked_matmul", "condensable"]
+__all__ = [
+    "DAQP_SETTINGS",
+    "ActiveSetSolver",
+    "WorkingSet",
+    "Workspace",
+    "blocked_matmul",
+    "condensable",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -111,9 +121,11 @@ class _UnitTriangular:
     By forward substitution if it is unit lower triangular (the integrator chain in
     cvxpy's column order), else by a sparse LU.
 
-    ``A_x = I - N`` with ``N`` strictly lower triangular, hence nilpotent:
-    ``X = R + N X`` reaches the exact solution after at most ``depth`` sweeps, each a
-    sparse product (single-threaded; SuperLU's many-right-hand-side solve is far slower).
+    ``A_x = I - N`` with ``N`` strictly lower triangular, hence nilpotent
+    (``N^depth = 0``): ``A_x^-1 = I + N + ... + N^(depth-1) = (I + N)(I + N^2)(I + N^4)...``,
+    so ``log2(depth)`` sparse products with the precomputed powers ``N^(2^k)`` give the
+    exact solution (single-threaded; SuperLU's many-right-hand-side solve is far slower,
+    and ``depth`` sweeps ``X = R + N X`` cost a sparse product's overhead each).
     """
 
     def __init__(self, A_x: sp.csc_matrix) -> None:
@@ -123,13 +135,19 @@ class _UnitTriangular:
         lower = sp.tril(A, k=-1).tocsr()
         if np.all(A.diagonal() == 1.0) and sp.triu(A, k=1).nnz == 0:
             self.N = (-lower).tocsr()
-            self.NT = self.N.T.tocsr()
             self.depth = self._depth()
+            self.powers: list[sp.csr_matrix] = []
+            Nk, reach = self.N, 1
+            while reach < self.depth and Nk.nnz:  # N^(2^k) for 2^k < depth
+                self.powers.append(Nk)
+                Nk, reach = (Nk @ Nk).tocsr(), 2 * reach
+                Nk.eliminate_zeros()
+            self.powers_T = [P.T.tocsr() for P in self.powers]
         else:
             self.lu = sp.linalg.splu(sp.csc_matrix(A_x))
 
     def _depth(self) -> int:
-        """Longest chain of ``N``: the sweeps after which ``N^k = 0``."""
+        """Longest chain of ``N``: the power ``k`` with ``N^k = 0``."""
         level = np.zeros(self.N.shape[0], dtype=np.int64)
         Nc = self.N.tocsr()
         for i in range(self.N.shape[0]):  # rows in order: N is strictly lower triangular
@@ -142,10 +160,9 @@ class _UnitTriangular:
         """``A_x^-1 R`` (``A_x'^-1 R`` with ``trans``)."""
         if self.lu is not None:
             return np.asarray(self.lu.solve(R, trans="T" if trans else "N"))
-        N = self.NT if trans else self.N
         X = np.array(R, dtype=float)
-        for _ in range(self.depth):
-            X = R + N @ X
+        for Nk in self.powers_T if trans else self.powers:
+            X = X + Nk @ X
         return np.asarray(X)
 
 
@@ -170,18 +187,17 @@ def _bound(R: FloatArray) -> tuple[float, float]:
 class _SetMap:
     """The exact optimum on one working set, affine in ``x0``.
 
-    ``u = Ux x0 + u0`` and the bound multipliers ``lam = Lx x0 + l0``; on first
-    certified use also the rest of the KKT point (:meth:`ActiveSetSolver._full_map`):
-    the states ``x = Xx x0 + xc``, the bound rows' coefficients where active
-    (``y_in = lam[var] / coef_on``, ``inf`` elsewhere so ``y_in = 0`` there), and
-    bounds of the residuals that vanish identically on the set - stationarity
-    ``P z + c + A'y`` and the equality rows ``b - A z`` - as ``rho * max|x0| + r``.
+    The flows and the bound multipliers, stacked: ``[u; lam] = UL x0 + ul0``; on
+    first certified use also the rest of the KKT point
+    (:meth:`ActiveSetSolver._full_map`): the states ``x = Xx x0 + xc``, the bound
+    rows' coefficients where active (``y_in = lam[var] / coef_on``, ``inf``
+    elsewhere so ``y_in = 0`` there), and bounds of the residuals that vanish
+    identically on the set - stationarity ``P z + c + A'y`` and the equality rows
+    ``b - A z`` - as ``rho * max|x0| + r``.
     """
 
-    Ux: FloatArray
-    u0: FloatArray
-    Lx: FloatArray
-    l0: FloatArray
+    UL: FloatArray
+    ul0: FloatArray
     at_lo: NDArray[np.bool_]
     at_hi: NDArray[np.bool_]
     sign: FloatArray  # +1 on a lower bound, -1 on an upper one, 0 on a free flow
@@ -192,6 +208,43 @@ class _SetMap:
     coef_on: FloatArray | None = None
     stat: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of stationarity
     eq: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of the equality rows
+
+    @property
+    def Ux(self) -> FloatArray:
+        """``u = Ux x0 + u0``."""
+        return self.UL[: self.sign.size]
+
+    @property
+    def u0(self) -> FloatArray:
+        return self.ul0[: self.sign.size]
+
+    @property
+    def Lx(self) -> FloatArray:
+        """``lam = Lx x0 + l0``."""
+        return self.UL[self.sign.size :]
+
+    @property
+    def l0(self) -> FloatArray:
+        return self.ul0[self.sign.size :]
+
+
+class Workspace:
+    """One player's state between solves: its DAQP model and its last certified working set.
+
+    Attributes
+    ----------
+    model
+        The DAQP workspace; it keeps the working set of its last solve.
+    last
+        The map of the working set of the player's last certified solve, or ``None``.
+
+    """
+
+    __slots__ = ("last", "model")
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.last: _SetMap | None = None
 
 
 class ActiveSetSolver:
@@ -239,6 +292,8 @@ class ActiveSetSolver:
             var=A_in.indices - nx, upper=A_in.data > 0, coef=np.asarray(A_in.data, dtype=float)
         )
         self.lo, self.hi = self._box(qp.b0)
+        # The bound rows' right-hand side does not move with x0 (condensable).
+        self._b_in = np.ascontiguousarray(qp.b0[n_eq:])
         # The exact finish's thresholds (:meth:`_exact`), fixed by the bounds.
         tol = DAQP_SETTINGS["primal_tol"]
         self._near_lo = tol * (1.0 + np.abs(self.lo))
@@ -273,8 +328,8 @@ class ActiveSetSolver:
         return np.maximum(lo, -_DAQP_INF), np.minimum(hi, _DAQP_INF)
 
     def _exact(
-        self, u: FloatArray, lam: FloatArray, f: FloatArray, x0: FloatArray
-    ) -> tuple[FloatArray, FloatArray, _SetMap] | None:
+        self, u: FloatArray, lam: FloatArray, eps_d: float, x0: FloatArray
+    ) -> tuple[FloatArray, _SetMap] | None:
         """Return the exact optimum on DAQP's working set, as a function of ``x0``.
 
         The working set is DAQP's (signed multipliers) plus the bounds a flow sits on
@@ -287,9 +342,9 @@ class ActiveSetSolver:
         Returns
         -------
         tuple or None
-            ``u``, the bound multipliers ``lam`` (``H u + f + lam = 0``) and the map of
-            the working set (which flows sit on their lower and upper bound); ``None``
-            if the reduced Hessian is singular.
+            ``[u; lam]`` (the flows and the bound multipliers, ``H u + f + lam = 0``)
+            and the map of the working set (which flows sit on their lower and upper
+            bound); ``None`` if the reduced Hessian is singular.
 
         """
         at_lo = (lam < 0) | (u - self.lo <= self._near_lo)
@@ -298,25 +353,35 @@ class ActiveSetSolver:
         # really (barely) positive shows a wrong-signed multiplier; release it, and add
         # any bound the exact point crosses, until the set is consistent to rounding
         # (primal-dual active-set steps, as the polish does; one pass in the loop).
-        eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
         for _ in range(_MAX_EXACT_PASSES):
             on_set = self._on_set(at_lo, at_hi)
             if on_set is None:
                 return None
             maps = on_set
-            u, lam = maps.Ux @ x0 + maps.u0, maps.Lx @ x0 + maps.l0
-            # sign * lam > eps_d: lam > eps_d on a lower bound, lam < -eps_d on an upper
-            # one (never on a free flow); the free flows' limits are -+inf elsewhere.
-            wrong = maps.sign * lam > eps_d
-            below, above = u < maps.lo_free, u > maps.hi_free
+            ul = maps.UL @ x0 + maps.ul0
+            wrong, below, above = self._violations(maps, ul, eps_d)
             if not (wrong.any() or below.any() or above.any()):
                 break
             at_lo = (at_lo & ~wrong) | below
             at_hi = (at_hi & ~wrong) | above
-        return u, lam, maps
+        return ul, maps
+
+    def _violations(
+        self, maps: _SetMap, ul: FloatArray, eps_d: float
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+        """Where ``[u; lam]`` is inconsistent with its working set, to rounding.
+
+        A multiplier of the wrong sign beyond ``eps_d`` (``sign * lam > eps_d``: on a
+        lower bound ``lam > eps_d``, on an upper one ``lam < -eps_d``, never on a free
+        flow), and a free flow below or above its bound by more than the exact
+        tolerance (the free flows' limits are -+inf elsewhere).
+        """
+        nu = self.nu
+        u, lam = ul[:nu], ul[nu:]
+        return maps.sign * lam > eps_d, u < maps.lo_free, u > maps.hi_free
 
     def _on_set(self, at_lo: NDArray[np.bool_], at_hi: NDArray[np.bool_]) -> _SetMap | None:
-        """``u = Ux x0 + u0`` and ``lam = Lx x0 + l0`` on a working set (cached, LRU).
+        """``[u; lam] = UL x0 + ul0`` on a working set (cached, LRU).
 
         Flows on a bound take it exactly (``Ux = 0`` there); the free ones solve
         ``H_FF u_F = -(F_F x0 + f0_F + H_FW u_W)``; ``lam = -(H u + f)`` on the bounds
@@ -341,7 +406,7 @@ class ActiveSetSolver:
             Lx = np.where(fixed[:, None], -(H @ Ux + F), 0.0)
             l0 = np.where(fixed, -(H @ u0 + f0), 0.0)
             entry = _SetMap(
-                Ux, u0, Lx, l0, at_lo.copy(), at_hi.copy(),
+                np.vstack([Ux, Lx]), np.concatenate([u0, l0]), at_lo.copy(), at_hi.copy(),
                 sign=at_lo.astype(float) - at_hi.astype(float),
                 lo_free=np.where(free, self._lo_p, -np.inf),
                 hi_free=np.where(free, self._hi_p, np.inf),
@@ -353,8 +418,8 @@ class ActiveSetSolver:
             self._sets.popitem(last=False)
         return entry
 
-    def new_model(self) -> Any:
-        """Return a DAQP workspace for one player: it keeps its working set between solves."""
+    def new_model(self) -> Workspace:
+        """Return a workspace for one player: it keeps its working set between solves."""
         import daqp  # ~10 ms once; only players on this path pay it
 
         model = daqp.Model()
@@ -369,22 +434,27 @@ class ActiveSetSolver:
             exitflag = exitflag[0]
         if exitflag < 0:
             raise RuntimeError(f"DAQP setup failed with exit flag {exitflag}")
-        return model
+        return Workspace(model)
 
     def solve(
-        self, model: Any, x0: FloatArray, b: FloatArray, start: WorkingSet | None = None
+        self, ws: Workspace, x0: FloatArray, b: FloatArray, start: WorkingSet | None = None
     ) -> tuple[FloatArray, int] | None:
-        """Solve from initial state ``x0`` (right-hand side ``b = b(x0)``) with ``model``.
+        """Solve from initial state ``x0`` (right-hand side ``b = b(x0)``) with ``ws``.
+
+        The player's last certified working set is tried first: if the exact point on
+        it at ``x0`` is consistent (:meth:`_violations`) and certified, it is the
+        optimum (the QP is strictly convex) and DAQP is not called (0 iterations).
+        Otherwise DAQP starts from its own last working set (passing it the certified
+        set instead was measured slower: DAQP then refactorises the set from scratch).
 
         Parameters
         ----------
-        model
-            The player's workspace (:meth:`new_model`); it starts from the working
-            set it ended with, unless ``start`` replaces it.
+        ws
+            The player's workspace (:meth:`new_model`).
         x0, b
             The player's initial state and the QP's right-hand side for it.
         start
-            A working set to start from instead (DAQP flags: 0 inactive, 1 upper
+            A working set to start DAQP from instead (DAQP flags: 0 inactive, 1 upper
             bound active, 3 lower bound active).
 
         Returns
@@ -396,6 +466,16 @@ class ActiveSetSolver:
 
         """
         f = self.F @ x0 + self.f0
+        eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
+        last = ws.last
+        if start is None and last is not None:
+            ul = last.UL @ x0 + last.ul0
+            wrong, below, above = self._violations(last, ul, eps_d)
+            if not (wrong.any() or below.any() or above.any()):
+                z, margin = self._certify(last, x0, b, ul)
+                if margin <= POLISH_TOL:
+                    return z, 0
+        model = ws.model
         if start is None:
             model.update(f=f)
         else:
@@ -404,15 +484,17 @@ class ActiveSetSolver:
         if exitflag != 1:
             return None
         iters = int(info["iterations"])
-        exact = self._exact(np.asarray(u, dtype=float), np.asarray(info["lam"], dtype=float), f, x0)
+        lam = np.asarray(info["lam"], dtype=float)
+        exact = self._exact(np.asarray(u, dtype=float), lam, eps_d, x0)
         if exact is None:
             return None
-        u, lam, maps = exact
+        ul, maps = exact
         if maps.Xx is None:
             self._full_map(maps)
-        z, margin = self._certify(maps, x0, b, u, lam)
+        z, margin = self._certify(maps, x0, b, ul)
         if margin > POLISH_TOL:
             return None
+        ws.last = maps
         return z, iters
 
     def _full_map(self, maps: _SetMap) -> None:
@@ -449,20 +531,22 @@ class ActiveSetSolver:
         maps.stat, maps.eq = _bound(R), _bound(S[:n_eq])
 
     def _certify(
-        self, maps: _SetMap, x0: FloatArray, b: FloatArray, u: FloatArray, lam: FloatArray
+        self, maps: _SetMap, x0: FloatArray, b: FloatArray, ul: FloatArray
     ) -> tuple[FloatArray, float]:
         """Return the point ``z`` on a working set at ``x0`` and its KKT violation.
 
-        The conditions and scales of :func:`~coal.polish.kkt_violation`: primal and
-        dual feasibility and complementarity of the bound rows from ``u`` and ``lam``
-        (cheap sign checks), stationarity and the equality rows from the residual
-        bounds of the set (:meth:`_full_map`), which hold for every ``x0``.
+        ``ul`` is ``[u; lam]`` on the set at ``x0``. The conditions and scales of
+        :func:`~coal.polish.kkt_violation`: primal and dual feasibility and
+        complementarity of the bound rows from ``u`` and ``lam`` (cheap sign checks),
+        stationarity and the equality rows from the residual bounds of the set
+        (:meth:`_full_map`), which hold for every ``x0``.
         """
         assert maps.Xx is not None and maps.xc is not None and maps.coef_on is not None
+        nu, bd = self.nu, self.bounds
+        u = ul[:nu]
         z = np.concatenate([maps.Xx @ x0 + maps.xc, u])
-        bd, n_eq = self.bounds, self.n_eq
-        s_in = b[n_eq:] - bd.coef * u[bd.var]
-        y_in = lam[bd.var] / maps.coef_on
+        s_in = self._b_in - bd.coef * u[bd.var]
+        y_in = ul[nu:][bd.var] / maps.coef_on
         x_max = float(np.abs(x0).max(initial=0.0))
         scale_c = 1.0 + max(float(np.abs(self.p_diag * z).max()), self._c_max)
         scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
