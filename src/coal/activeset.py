@@ -7,24 +7,24 @@ so the QP condenses to one in the flows alone, with box bounds::
     min 1/2 u'H u + f(b)'u   s.t.   lo <= u <= hi,
 
 ``x = g(b) - S u``. DAQP (Arnstrom, Bemporad & Axehill, IEEE TAC 2022) solves it
-by dual active-set iterations on a Cholesky factor of ``H`` computed once, and
-can start from any working set. Each player owns a DAQP workspace
-(:meth:`ActiveSetSolver.new_model`), so its next solve starts from the working
-set of its own previous one - the last step's, or its last solve in the same
-bargaining round - which in closed loop is usually already optimal (one
-iteration, a few microseconds). Before DAQP, a solve tries the working set of the
-player's last certified solve (:class:`Workspace`): its exact point at the new
-``x0`` is one cached affine map, and if it is consistent and certified it is the
-optimum (the QP is strictly convex), with no DAQP call at all. DAQP returns an exact vertex of its working
-set: flows on an active bound are set exactly to the bound (no interior-point
-leak, so no polish is needed), the states follow from the integrator chain, and
-the point with its multipliers is accepted only if it satisfies the KKT
-conditions of the full QP to :data:`~coal.polish.POLISH_TOL` (those of the
-polish's certificate, :func:`~coal.polish.kkt_violation`). On a working set the
-point, its multipliers, the slacks and the stationarity residual are all affine
-in ``x0``: their maps are built once per working set and cached, so a solve
-checks the signs of slacks and multipliers, and bounds the residuals that vanish
-identically on the set (:meth:`ActiveSetSolver._certify`). A start from a
+by dual active-set iterations on a Cholesky factor of ``H`` computed once, and can
+start from any working set. Each player owns a DAQP workspace
+(:meth:`ActiveSetSolver.new_model`), so its next solve starts from the working set
+of its own previous one - the last step's, or its last solve in the same
+bargaining round - which in closed loop is usually already optimal (one iteration,
+a few microseconds). Before DAQP, a solve tries the working set of the player's
+last certified solve (:class:`Workspace`): its exact point at the new ``x0`` is
+one cached affine map, and if it is consistent and certified it is the optimum
+(the QP is strictly convex), with no DAQP call at all. DAQP returns an exact
+vertex of its working set: flows on an active bound are set exactly to the bound
+(no interior-point leak, so no polish is needed), the states follow from the
+integrator chain, and the point with its multipliers is accepted only if it
+satisfies the KKT conditions of the full QP to :data:`~coal.polish.POLISH_TOL`
+(those of the polish's certificate, :func:`~coal.polish.kkt_violation`). On a
+working set the point, its multipliers, the slacks and the stationarity residual
+are all affine in ``x0``: their maps are built once per working set and cached, so
+a solve checks the signs of slacks and multipliers, and bounds the residuals that
+vanish identically on the set (:meth:`ActiveSetSolver._certify`). A start from a
 wrong working set costs iterations, never exactness.
 
 Only QPs whose inequality rows are bounds on single flows condense this way
@@ -71,7 +71,10 @@ _MAX_EXACT_PASSES = 8
 
 #: DAQP's infinity: bounds at or beyond it are absent.
 _DAQP_INF = 1e30
-_ACTIVE, _LOWER = 1, 2
+
+# Reductions as ufuncs: the ndarray methods add a Python-level call (~0.5 us) per use,
+# about a fifth of a small player's hot-started solve.
+_max, _min, _any = np.maximum.reduce, np.minimum.reduce, np.logical_or.reduce
 
 
 def condensable(qp: QPData, u_col: int | None) -> bool:
@@ -465,16 +468,18 @@ class ActiveSetSolver:
             interior-point path).
 
         """
-        f = self.F @ x0 + self.f0
-        eps_d = EXACT_TOL * (1.0 + float(np.abs(f).max(initial=0.0)))
         last = ws.last
         if start is None and last is not None:
             ul = last.UL @ x0 + last.ul0
-            wrong, below, above = self._violations(last, ul, eps_d)
-            if not (wrong.any() or below.any() or above.any()):
+            # EXACT_TOL <= eps_d below: consistent to it, the set is consistent to eps_d
+            # too, and the linear term f is needed only if DAQP runs.
+            wrong, below, above = self._violations(last, ul, EXACT_TOL)
+            if not (_any(wrong) or _any(below) or _any(above)):
                 z, margin = self._certify(last, x0, b, ul)
                 if margin <= POLISH_TOL:
                     return z, 0
+        f = self.F @ x0 + self.f0
+        eps_d = EXACT_TOL * (1.0 + float(_max(np.abs(f), initial=0.0)))
         model = ws.model
         if start is None:
             model.update(f=f)
@@ -539,7 +544,10 @@ class ActiveSetSolver:
         :func:`~coal.polish.kkt_violation`: primal and dual feasibility and
         complementarity of the bound rows from ``u`` and ``lam`` (cheap sign checks),
         stationarity and the equality rows from the residual bounds of the set
-        (:meth:`_full_map`), which hold for every ``x0``.
+        (:meth:`_full_map`), which hold for every ``x0``. The scales are at least 1,
+        so the unscaled violations bound the scaled ones: where that bound is within
+        :data:`~coal.polish.POLISH_TOL` (it usually is) it is returned as the margin,
+        and the scales are computed only otherwise.
         """
         assert maps.Xx is not None and maps.xc is not None and maps.coef_on is not None
         nu, bd = self.nu, self.bounds
@@ -547,12 +555,18 @@ class ActiveSetSolver:
         z = np.concatenate([maps.Xx @ x0 + maps.xc, u])
         s_in = self._b_in - bd.coef * u[bd.var]
         y_in = ul[nu:][bd.var] / maps.coef_on
-        x_max = float(np.abs(x0).max(initial=0.0))
-        scale_c = 1.0 + max(float(np.abs(self.p_diag * z).max()), self._c_max)
-        scale_b = 1.0 + float(np.abs(b).max(initial=0.0))
-        stat = (maps.stat[0] * x_max + maps.stat[1]) / scale_c
-        eq = (maps.eq[0] * x_max + maps.eq[1]) / scale_b
-        primal = float(-s_in.min(initial=0.0)) / scale_b
-        dual = float(-y_in.min(initial=0.0)) / scale_c
-        comp = float(np.abs(s_in * y_in).max(initial=0.0)) / (scale_b * scale_c)
-        return z, max(stat, eq, primal, dual, comp)
+        x_max = float(_max(np.abs(x0), initial=0.0))
+        stat = maps.stat[0] * x_max + maps.stat[1]
+        eq = maps.eq[0] * x_max + maps.eq[1]
+        primal = -float(_min(s_in, initial=0.0))
+        dual = -float(_min(y_in, initial=0.0))
+        comp = float(_max(np.abs(s_in * y_in), initial=0.0))
+        bound = max(stat, eq, primal, dual, comp)
+        if bound <= POLISH_TOL:
+            return z, bound
+        scale_c = 1.0 + max(float(_max(np.abs(self.p_diag * z))), self._c_max)
+        scale_b = 1.0 + float(_max(np.abs(b), initial=0.0))
+        return z, max(
+            stat / scale_c, eq / scale_b, primal / scale_b, dual / scale_c,
+            comp / (scale_b * scale_c),
+        )  # fmt: skip

@@ -59,6 +59,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+_sum = np.add.reduce
 
 #: Settings for every Clarabel solve. Data updates need presolve off; qdldl is
 #: pinned because 'auto' picks faer on large grids, measured 5.6x slower there.
@@ -463,19 +464,20 @@ class PlayerMPC:
         return self._record(x, u, iterations, polished)
 
     def _record(self, x: FloatArray, u: FloatArray, iterations: int, polished: bool) -> MPCSolution:
-        # ndarray methods, not np.sum: the same reductions without the dispatch (per solve).
+        # np.add.reduce: the reduction of ndarray.sum without its Python-level wrapper
+        # (per solve; the same bits).
         dx = x - self.setpoint
-        node_cost = self.state_weight * (dx * dx).sum(axis=1)
+        node_cost = self.state_weight * _sum(dx * dx, axis=1)
         if u.size:
             node_cost = node_cost + np.bincount(
-                self._flow_node, weights=self.input_weight * (u * u).sum(axis=1), minlength=len(x)
+                self._flow_node, weights=self.input_weight * _sum(u * u, axis=1), minlength=len(x)
             )
         return MPCSolution(
             nodes=self.nodes,
             flows=self.flows,
             x=x,
             u=u,
-            cost=float(node_cost.sum()),
+            cost=float(_sum(node_cost)),
             node_cost=node_cost,
             iterations=iterations,
             polished=polished,
