@@ -124,7 +124,7 @@ COAL = [sys.executable, "-m", "coal.cli"]
 
 def sweep_points(space: Path) -> dict[str, int]:
     """The first sequential-pairing and the first random-pairing point of ``space``."""
-    from coal.study.space import load_space
+    from coal.study.robustness.space import load_space
 
     from coal.config import load_config
 
@@ -142,8 +142,8 @@ def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str,
     The old route is today's reference path (``qp_backend: cvxpy``, no active set); a
     warm-up evaluation first pays every import, so only QP building and solving differ.
     """
-    from coal.study.space import load_space
-    from coal.study.sweep import Batch, evaluate_point
+    from coal.study.robustness.space import load_space
+    from coal.study.robustness.sweep import Batch, evaluate_row
 
     import coal.mpc
 
@@ -156,7 +156,7 @@ def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str,
         c = config.replace(qp_backend="cvxpy") if old else config
         try:
             t0 = time.process_time()
-            evaluate_point(c, Batch(space.references, space.pairing_seeds))
+            evaluate_row(c, Batch(space.references, space.pairing_seeds))
             return time.process_time() - t0
         finally:
             coal.mpc.active_set_max_flows = threshold
