@@ -125,10 +125,11 @@ class _UnitTriangular:
     cvxpy's column order), else by a sparse LU.
 
     ``A_x = I - N`` with ``N`` strictly lower triangular, hence nilpotent
-    (``N^depth = 0``): ``A_x^-1 = I + N + ... + N^(depth-1) = (I + N)(I + N^2)(I + N^4)...``,
-    so ``log2(depth)`` sparse products with the precomputed powers ``N^(2^k)`` give the
-    exact solution (single-threaded; SuperLU's many-right-hand-side solve is far slower,
-    and ``depth`` sweeps ``X = R + N X`` cost a sparse product's overhead each).
+    (``N^d = 0`` for the chain's depth ``d``):
+    ``A_x^-1 = I + N + ... + N^(d-1) = (I + N)(I + N^2)(I + N^4)...``, so ``log2(d)``
+    sparse products with the precomputed nonzero powers ``N^(2^k)`` give the exact
+    solution (single-threaded; SuperLU's many-right-hand-side solve is far slower, and
+    ``d`` sweeps ``X = R + N X`` cost a sparse product's overhead each).
     """
 
     def __init__(self, A_x: sp.csc_matrix) -> None:
@@ -138,26 +139,17 @@ class _UnitTriangular:
         lower = sp.tril(A, k=-1).tocsr()
         if np.all(A.diagonal() == 1.0) and sp.triu(A, k=1).nnz == 0:
             self.N = (-lower).tocsr()
-            self.depth = self._depth()
+            # N^(2^k) until a power vanishes: N^(2^m) = 0 means depth <= 2^m.
             self.powers: list[sp.csr_matrix] = []
-            Nk, reach = self.N, 1
-            while reach < self.depth and Nk.nnz:  # N^(2^k) for 2^k < depth
+            Nk = self.N
+            Nk.eliminate_zeros()
+            while Nk.nnz:
                 self.powers.append(Nk)
-                Nk, reach = (Nk @ Nk).tocsr(), 2 * reach
+                Nk = (Nk @ Nk).tocsr()
                 Nk.eliminate_zeros()
             self.powers_T = [P.T.tocsr() for P in self.powers]
         else:
             self.lu = sp.linalg.splu(sp.csc_matrix(A_x))
-
-    def _depth(self) -> int:
-        """Longest chain of ``N``: the power ``k`` with ``N^k = 0``."""
-        level = np.zeros(self.N.shape[0], dtype=np.int64)
-        Nc = self.N.tocsr()
-        for i in range(self.N.shape[0]):  # rows in order: N is strictly lower triangular
-            cols = Nc.indices[Nc.indptr[i] : Nc.indptr[i + 1]]
-            if cols.size:
-                level[i] = level[cols].max() + 1
-        return int(level.max(initial=0)) + 1
 
     def solve(self, R: FloatArray, trans: bool = False) -> FloatArray:
         """``A_x^-1 R`` (``A_x'^-1 R`` with ``trans``)."""

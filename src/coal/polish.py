@@ -175,7 +175,10 @@ class _WorkingSet:
                 self._operator(Kinv)
         else:
             try:
-                lu = spla.splu(K.tocsc())
+                # K is symmetric: a minimum-degree ordering of K' + K, not SuperLU's default
+                # COLAMD (for K'K), measured 2-4x faster with 1.4-2.7x less fill (784 to
+                # 13,888 rows, the CEN KKT systems of the 4x4 to 16x16 grids).
+                lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:  # exactly singular: this working set is degenerate
                 raise _Degenerate("singular working set") from exc
             self.solve = lu.solve
