@@ -17,7 +17,9 @@ machine load hits both alike; every figure is a median. The report goes to
 ``benchmarks/results/speed_snapshot.md`` is one such report, kept as a
 measurement snapshot.
 
-Usage: ``python benchmarks/speed.py [--quick] [--out DIR]``.
+Usage: ``python benchmarks/speed.py [--quick] [--out DIR] [--no-scaling] [--max-grid G]``
+(the scaling study runs the 4x4 to 32x32 grids; ``--max-grid 16`` leaves out 32x32's
+minute).
 """
 
 from __future__ import annotations
@@ -124,9 +126,8 @@ COAL = [sys.executable, "-m", "coal.cli"]
 
 def sweep_points(space: Path) -> dict[str, int]:
     """The first sequential-pairing and the first random-pairing point of ``space``."""
-    from coal.study.robustness.space import load_space
-
     from coal.config import load_config
+    from coal.study.robustness.space import load_space
 
     base = load_config().to_dict()
     points = load_space(space).points()
@@ -142,10 +143,9 @@ def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str,
     The old route is today's reference path (``qp_backend: cvxpy``, no active set); a
     warm-up evaluation first pays every import, so only QP building and solving differ.
     """
+    import coal.mpc
     from coal.study.robustness.space import load_space
     from coal.study.robustness.sweep import Batch, evaluate_row
-
-    import coal.mpc
 
     space = load_space(space_path)
     config = space.configs()[index]
@@ -452,6 +452,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="a small smoke run")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--no-scaling", action="store_true")
+    parser.add_argument(
+        "--max-grid",
+        type=int,
+        default=32,
+        help="largest grid of the scaling study (32: about a minute, CEN's 11 s per step)",
+    )
     args = parser.parse_args(argv)
     from coal.config import load_config
     from coal.results import atomic_write_text
@@ -513,7 +519,8 @@ def main(argv: list[str] | None = None) -> int:
             [*sweep, "--points", f"0:{chunk}"], old, 1
         )
     if not args.no_scaling:
-        grids = [4, 8] if quick else [4, 8, 16]
+        grids = [g for g in ([4, 8] if quick else [4, 8, 16, 32]) if g <= args.max_grid]
+        # fewer steps on the large grids: CEN takes ~0.8 s per step on 16x16, ~11 s on 32x32
         steps = {4: 10, 8: 10, 16: 6, 32: 3} if quick else {4: 50, 8: 30, 16: 10, 32: 4}
         r["scaling"] = scaling(grids, steps)
     r["targets"] = targets(r)
