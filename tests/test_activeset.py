@@ -244,3 +244,57 @@ def test_a_cached_working_set_is_certified_at_every_state_and_refused_where_wron
     )
     cheap, full = _cached_margin(solver, new_key, low)
     assert cheap <= POLISH_TOL and full <= POLISH_TOL
+
+
+def test_the_last_certified_set_is_reused_without_daqp_and_gives_a_fresh_solves_bits() -> None:
+    """A solve first tries the player's last certified working set (0 DAQP iterations).
+
+    Near the last state the set is still optimal: the plan comes without DAQP and is
+    bit-identical to a fresh workspace's (the plan is a function of the set and ``x0``).
+    Far from it (other bounds active) the set is refused and DAQP runs.
+    """
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
+    solver = mpc._compiled.activeset
+    assert solver is not None
+    ws = solver.new_model()
+    high, near, low = np.array([0.9, 0.8]), np.array([0.9001, 0.7999]), np.array([0.1, 0.1])
+    first = solver.solve(ws, high, mpc.qp.b(high))
+    assert first is not None and first[1] > 0 and ws.last is not None
+    again = solver.solve(ws, near, mpc.qp.b(near))
+    fresh = solver.solve(solver.new_model(), near, mpc.qp.b(near))
+    assert again is not None and fresh is not None
+    assert again[1] == 0 and fresh[1] > 0  # the reused set needed no DAQP iteration
+    np.testing.assert_array_equal(again[0], fresh[0])
+    assert _certificate(mpc.qp, again[0], mpc.qp.b(near)) <= POLISH_TOL
+    moved = solver.solve(ws, low, mpc.qp.b(low))
+    assert moved is not None and moved[1] > 0  # the last set is wrong at low: DAQP ran
+    cold = solver.solve(solver.new_model(), low, mpc.qp.b(low))
+    assert cold is not None
+    np.testing.assert_array_equal(moved[0], cold[0])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_chain_solve_by_powers_of_n_is_forward_substitution(seed: int) -> None:
+    """``A_x^-1 R`` as ``(I + N)(I + N^2)...R`` equals a triangular solve, both ways."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from coal.activeset import _UnitTriangular
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 80))
+    N = sp.random(n, n, density=0.08, random_state=seed, format="csr")
+    A = (sp.eye(n) - sp.tril(N, k=-1)).tocsc()
+    chain = _UnitTriangular(A)
+    assert chain.lu is None  # the unit lower triangular route
+    R = rng.normal(size=(n, 3))
+    for trans in (False, True):
+        M = (A.T if trans else A).tocsr()
+        ref = spla.spsolve_triangular(M, R, lower=not trans, unit_diagonal=True)
+        np.testing.assert_allclose(chain.solve(R, trans=trans), ref, rtol=0, atol=1e-12)
+    # not unit triangular: the sparse LU route, same answer
+    B = (A + sp.diags(rng.uniform(0.5, 1.5, n))).tocsc()
+    lu_chain = _UnitTriangular(B)
+    assert lu_chain.lu is not None
+    np.testing.assert_allclose(B @ lu_chain.solve(R), R, rtol=0, atol=1e-10)
