@@ -108,3 +108,29 @@ def test_interior_point_alone_leaks_where_the_polish_does_not() -> None:
     z = ActiveSetPolisher(qp).polish(qp.b0, np.asarray(sol.s), np.asarray(sol.z))
     assert z is not None
     assert z[1] == 0.0 and z[0] == pytest.approx(1.0, abs=1e-15)
+
+
+def test_a_working_set_larger_than_the_cache_is_not_kept_and_changes_no_bit() -> None:
+    """Issue 16: the cache's byte bound holds; a set it cannot keep is factorised per polish.
+
+    A 16-node player's sparse factors exceed a 1-byte cache: nothing is kept, and the
+    polished point is bit-identical to that of a polisher whose cache keeps every set.
+    """
+    from coal.mpc import PlayerMPC, clarabel_settings
+    from coal.network import grid_network
+
+    net = grid_network(4, 1.0)
+    mpc = PlayerMPC(net, tuple(range(16)), 8, 998.4, 1.0, 0.5, active_set=False)
+    qp = mpc.qp
+    tight = ActiveSetPolisher(qp, cache_bytes=1)
+    roomy = ActiveSetPolisher(qp, cache_bytes=1 << 30)
+    for x in (0.25, 0.6, 0.25):
+        b = qp.b(np.full(16, x))
+        sol = clarabel.DefaultSolver(qp.P, qp.c, qp.A, b, qp.cones, clarabel_settings()).solve()
+        s, y = np.asarray(sol.s), np.asarray(sol.z)
+        z_tight, z_roomy = tight.polish(b, s, y), roomy.polish(b, s, y)
+        assert z_tight is not None and z_roomy is not None
+        np.testing.assert_array_equal(z_tight, z_roomy)
+    assert not [ws for ws in tight._sets.values() if ws is not None] and tight._bytes == 0
+    assert roomy._bytes > 1  # the roomy cache did keep factors: the bound was what differed
+    assert tight.n_factorizations > roomy.n_factorizations  # the revisited state missed

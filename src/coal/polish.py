@@ -259,7 +259,8 @@ class ActiveSetPolisher:
     Each working set's KKT system is reduced and factorised once (see
     :class:`_WorkingSet`) and kept in a small LRU cache: a player in closed loop
     meets the same active sets again and again. The cache holds at most
-    ``cache_size`` working sets and ``cache_bytes`` of factors (at least one): a large
+    ``cache_size`` working sets and ``cache_bytes`` of factors; a working set whose
+    factors alone exceed ``cache_bytes`` is used for its polish and not kept: a large
     player's sparse factors cost up to a megabyte each, and a sweep keeps dozens of
     players (issue 16). What the cache holds never changes a bit of a point.
 
@@ -352,6 +353,8 @@ class ActiveSetPolisher:
             ws: _WorkingSet | None = _WorkingSet(self, active)
         except _Degenerate:
             ws = None
+        if ws is not None and ws.nbytes > self.cache_bytes:
+            return ws  # larger than the whole cache: used for this polish only, not kept
         self._sets[key] = ws
         self._bytes += ws.nbytes if ws is not None else 0
         while len(self._sets) > 1 and (
