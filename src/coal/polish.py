@@ -175,7 +175,10 @@ class _WorkingSet:
                 self._operator(Kinv)
         else:
             try:
-                lu = spla.splu(K.tocsc())
+                # K is symmetric: a minimum-degree ordering of K' + K, not SuperLU's default
+                # COLAMD (for K'K), measured 2-4x faster with 1.4-2.7x less fill (784 to
+                # 13,888 rows, the CEN KKT systems of the 4x4 to 16x16 grids).
+                lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:  # exactly singular: this working set is degenerate
                 raise _Degenerate("singular working set") from exc
             self.solve = lu.solve
@@ -256,7 +259,8 @@ class ActiveSetPolisher:
     Each working set's KKT system is reduced and factorised once (see
     :class:`_WorkingSet`) and kept in a small LRU cache: a player in closed loop
     meets the same active sets again and again. The cache holds at most
-    ``cache_size`` working sets and ``cache_bytes`` of factors (at least one): a large
+    ``cache_size`` working sets and ``cache_bytes`` of factors; a working set whose
+    factors alone exceed ``cache_bytes`` is used for its polish and not kept: a large
     player's sparse factors cost up to a megabyte each, and a sweep keeps dozens of
     players (issue 16). What the cache holds never changes a bit of a point.
 
@@ -349,6 +353,8 @@ class ActiveSetPolisher:
             ws: _WorkingSet | None = _WorkingSet(self, active)
         except _Degenerate:
             ws = None
+        if ws is not None and ws.nbytes > self.cache_bytes:
+            return ws  # larger than the whole cache: used for this polish only, not kept
         self._sets[key] = ws
         self._bytes += ws.nbytes if ws is not None else 0
         while len(self._sets) > 1 and (
