@@ -220,7 +220,9 @@ def test_the_notebook_takes_its_numbers_from_the_references_parameter(tmp_path) 
     record = json.loads(out.read_text())
     assert record["reference"]["DEC"] == 47000.0
     dec = record["table"]["DEC"]
-    assert record["relative_errors"]["DEC"] == pytest.approx(dec / 47000.0 - 1, rel=1e-12)
+    # The record is written at 6 significant digits: DEC ~ 4.7e4 to +-0.05, i.e. 1.1e-6 in the
+    # relative error; the paper's 4.68e4 would put it 4.3e-3 away.
+    assert record["relative_errors"]["DEC"] == pytest.approx(dec / 47000.0 - 1, abs=2e-6)
 
 
 def test_the_committed_record_is_byte_stable() -> None:
