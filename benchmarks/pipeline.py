@@ -18,7 +18,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-RULE = re.compile(r"^\s*rule\s+(\w+)\s*:", re.M)  # also rules under an `if`
+# also rules under an `if`, and `use rule BASE as NAME with:`
+RULE = re.compile(r"^\s*(?:use\s+rule\s+\w+\s+as|rule)\s+(\w+)\s*(?:with\s*)?:", re.M)
 # the path as a literal, or through common.smk's out("...")
 BENCH = re.compile(r"benchmark:\s*\n\s*(?:out\()?['\"]([^'\"]+)['\"]")
 

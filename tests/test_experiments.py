@@ -101,19 +101,17 @@ def test_notebook_parameters_left_none_are_the_reference_paths_from_the_repo_roo
 
 
 def test_reference_parameters_are_what_the_workflow_passes_the_reference_notebooks() -> None:
-    proc = _snakemake(REPO, "-n", "-p", "-F", "--", "table1", "fig_states", "fig_coalitions")
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 0, out[-3000:]
+    """The parameters papermill injected into the committed executed notebooks (the reference
+    run's, workflow/scripts/run_notebook.py) are REFERENCE_PARAMETERS; ``None`` stands for
+    the reference configuration's value."""
+    ref = reference_config()
     for notebook, params in REFERENCE_PARAMETERS.items():
-        # the papermill command (YAML parameters may wrap over lines), whitespace collapsed
-        start = out.index(f" notebooks/{notebook}.ipynb ")
-        cmd = " ".join(out[start : out.index("render_notebook.py", start)].split())
-        for name, value in params.items():
-            if isinstance(value, str):
-                assert f"-r {name} {value}" in cmd, (notebook, name, cmd)
-            elif isinstance(value, dict):
-                for key, path in value.items():
-                    assert f"{key}: {path}" in cmd, (notebook, name, key, cmd)
+        executed = json.loads((REPO / f"results/notebooks/{notebook}.ipynb").read_text())
+        injected = executed["metadata"]["papermill"]["parameters"]
+        assert injected["config"] == ref and injected["experiment"] is None, notebook
+        expected = {k: ref[k] if v is None else v for k, v in params.items()}
+        assert {k: injected[k] for k in expected} == expected, notebook
+        assert set(injected) == {*expected, "config", "experiment"}, notebook
 
 
 @pytest.mark.parametrize(

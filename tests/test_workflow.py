@@ -112,6 +112,48 @@ def _digests(root: Path) -> dict[str, str]:
     }
 
 
+#: The default target's rules that run the study (src/coal/study/*.py), not a simulation.
+STUDY_RULES = (
+    "table1", "fig_states", "fig_coalitions", "custom_network", "check", "claims", "readme",
+    "run_config",
+)  # fmt: skip
+
+
+def _up_to_date_copy(dst: Path, *targets: str) -> Path:
+    """A copy of the repository whose every output of ``targets`` exists and is up to date.
+
+    The outputs are empty files, made up to date by ``snakemake --touch`` (in the DAG's
+    order), so that a dry run after an edit plans exactly what the edit reruns, without
+    running anything.
+    """
+    root = _copy_repo(dst)
+    dry = _snakemake(root, "-n", "-F", "--", *targets, check=True)
+    outputs = re.findall(r"^\s*output: (.*)$", dry.stdout + dry.stderr, re.M)
+    for path in (p.strip() for line in outputs for p in line.split(",")):
+        (root / path).parent.mkdir(parents=True, exist_ok=True)
+        (root / path).touch()
+    _snakemake(root, "--touch", "-j1", "--", *targets, check=True)
+    assert _planned_jobs(_snakemake(root, "-n", "--", *targets)) == {}
+    return root
+
+
+def test_editing_a_claim_reruns_no_simulation(tmp_path: Path) -> None:
+    """The rules' code inputs go by layer (common.smk's code()): an edited claim
+    (src/coal/study/claims/) reruns the claims and what reads them, never a simulation."""
+    root = _up_to_date_copy(tmp_path / "repo", "all")
+    with (root / "src/coal/study/claims/costs.py").open("a") as fh:
+        fh.write("# an edit\n")
+    assert _planned_jobs(_snakemake(root, "-n")) == {"claims": 1, "all": 1}
+    # a core module reruns every simulation; a study module every study rule, no simulation
+    _snakemake(root, "--touch", "-j1", check=True)
+    (root / "src/coal/study/tables.py").touch()
+    assert _planned_jobs(_snakemake(root, "-n")) == {rule: 1 for rule in (*STUDY_RULES, "all")}
+    _snakemake(root, "--touch", "-j1", check=True)
+    (root / "src/coal/config/defaults.yaml").touch()
+    jobs = _planned_jobs(_snakemake(root, "-n"))
+    assert jobs["sim"] == 6 and jobs["seeds"] == 4
+
+
 def _interrupt(root: Path, sig: signal.Signals) -> None:
     """Start the small workflow, kill its whole process group with ``sig`` mid-run."""
     # spawn(): its own group, with SIGINT at its default even when this test run inherited
@@ -317,25 +359,13 @@ def test_second_dry_run_has_nothing_to_do(full_run: Path) -> None:
 
 @pytest.mark.slow
 def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None:
+    # the code inputs go by layer (common.smk's code()): a study module reruns the study's
+    # rules and no simulation
     (full_run / "src/coal/study/figures.py").touch()
-    assert _planned_jobs(_snakemake(full_run, "-n")) == {
-        "fig_states": 1,
-        "fig_coalitions": 1,
-        "custom_network": 1,  # the tutorial draws with coal.study.figures too
-        "all": 1,
-    }
-    # every rule that runs coal.study.cli depends on the modules its commands import
-    (full_run / "src/coal/study/check.py").touch()
-    assert set(_planned_jobs(_snakemake(full_run, "-n"))) == {
-        "fig_states",
-        "fig_coalitions",
-        "custom_network",
-        "check",
-        "claims",
-        "readme",
-        "run_config",
-        "all",
-    }
+    assert _planned_jobs(_snakemake(full_run, "-n")) == {rule: 1 for rule in (*STUDY_RULES, "all")}
+    # a claim reruns the claims only
+    (full_run / "src/coal/study/claims/costs.py").touch()
+    assert _planned_jobs(_snakemake(full_run, "-n", "--", "claims")) == {"claims": 1}
     (full_run / "src/coal/mpc.py").touch()
     jobs = _planned_jobs(_snakemake(full_run, "-n"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4

@@ -6,13 +6,15 @@
 # report page (`make report`) takes both from rule all's input (Snakefile):
 # report() reads only inputs and outputs.
 
+import json
+
 
 rule check:
     """Compare results/table1.json with references.yaml; fail naming each entry out of tolerance."""
     input:
-        table=out("results/table1.json"),
+        table=rules.table1.output.json,
         references=REFERENCES,
-        sources=sources("coal.cli", "coal.study.cli", "coal.study.check"),
+        code=code("*.py"),
     output:
         json=out("results/check.json"),
     log:
@@ -32,9 +34,9 @@ rule check:
 rule claims:
     """Check the paper's qualitative claims of Sec. V on the simulations."""
     input:
-        sims=[out(f"results/sim/{run}.json") for run in RUNS],
-        seeds=[out(f"results/seeds/{run}.json") for run in COALITIONAL],
-        sources=sources("coal.cli", "coal.study.cli", "coal.study.claims"),
+        sims=expand(rules.sim.output.json, run=RUNS),
+        seeds=expand(rules.seeds.output.json, run=COALITIONAL),
+        code=code("*.py", "claims"),
     output:
         json=out("results/claims.json"),
     log:
@@ -54,7 +56,7 @@ rule claims:
 rule run_config:
     """Record the run's configuration, and what differs from the reference, in its tree."""
     input:
-        sources=sources("coal.cli", "coal.study.cli", "coal.study.experiment"),
+        code=code("*.py"),
     output:
         json=out("results/config.json"),
     log:
@@ -78,8 +80,8 @@ if IS_REFERENCE:
     rule readme:
         """Inject results/table1.md between the README's table1 markers (never typed by hand)."""
         input:
-            table="results/table1.md",
-            sources=sources("coal.cli", "coal.study.cli", "coal.study.tables"),
+            table=rules.table1.output.md,
+            code=code("*.py"),
         output:
             stamp="results/readme_table1.md",
         log:

@@ -22,7 +22,7 @@ rule identification_stage1:
     input:
         preset=IDENT_PRESET,
         references=REFERENCES,
-        sources=IDENT_CHUNK_SOURCES,
+        code=IDENT_CODE,
     output:
         csv=f"{IDENT_DIR}/chunks/stage1/{{a}}-{{b}}.csv",
         anchors=f"{IDENT_DIR}/chunks/stage1/{{a}}-{{b}}.anchors.csv",
@@ -47,7 +47,7 @@ rule identification_stage1_merge:
     """Every stage-1 chunk's rows, sorted by cell."""
     input:
         chunks=ident_stage1_chunks,
-        sources=IDENT_CHUNK_SOURCES,
+        code=IDENT_CODE,
     output:
         csv=f"{IDENT_DIR}/stage1.csv",
     log:
@@ -66,7 +66,7 @@ rule identification_stage2:
     input:
         preset=IDENT_PRESET,
         stage1=f"{IDENT_DIR}/stage1.csv",
-        sources=IDENT_CHUNK_SOURCES,
+        code=IDENT_CODE,
     output:
         csv=f"{IDENT_DIR}/chunks/stage2/{{i}}-of-{{n}}.csv",
         anchors=f"{IDENT_DIR}/chunks/stage2/{{i}}-of-{{n}}.anchors.csv",
@@ -95,7 +95,7 @@ rule identification_summary:
         stage2=ident_stage2_chunks,
         anchors1=lambda wc: ident_stage1_chunks(wc, ".anchors.csv"),
         anchors2=lambda wc: ident_stage2_chunks(wc, ".anchors.csv"),
-        sources=IDENT_SOURCES,
+        code=IDENT_CODE,
     output:
         cells=f"{IDENT_DIR}/cells.csv",
         anchors=f"{IDENT_DIR}/anchors.csv",

@@ -5,13 +5,9 @@ import yaml as _ident_yaml
 
 IDENT_DIR = "results/identification/{preset}"
 IDENT_PRESET = "config/identification/{preset}.yaml"
-# A chunk's code is the census and the command line; the summary's is the command line's
-# whole closure (verdicts, figures, report): changing a figure never reruns a chunk.
-IDENT_CHUNK_SOURCES = [
-    *sources("coal.study.identification.census"),
-    str(PKG / "study" / "identification" / "cli.py"),
-]
-IDENT_SOURCES = sources("coal.study.identification.cli")
+# The census's code: the study's modules, its own subpackage and the claims (each cell
+# holds a claim margin).
+IDENT_CODE = code("*.py", "identification", "claims")
 _IDENT_WC = {"preset": r"[A-Za-z0-9_-]+", "a": r"\d+", "b": r"\d+", "i": r"\d+", "n": r"\d+"}
 
 

@@ -1,16 +1,35 @@
-# One parameterised notebook per artifact, executed by papermill. The executed
-# copy is the rule's `log.notebook` (kept even when the notebook fails) and is
-# rendered to HTML next to it.
+# One parameterised notebook per artifact, executed by papermill through
+# workflow/scripts/run_notebook.py. The executed copy is the rule's `log.notebook` (kept
+# even when the notebook fails) and is rendered to `output.html`.
 #
-# The papermill parameters are built from the same path constants as the rule's
-# input and output, not from a function of them: a plain value is recorded in
-# Snakemake's metadata, so changing one (say `--config n_snapshots=4`) reruns
+# Every notebook rule is `use rule notebook as NAME with:` its own inputs, outputs, log and
+# `params.parameters`, the papermill parameters. Those are built from the same path
+# constants as the rule's input and output, not from a function of them: a plain value is
+# recorded in Snakemake's metadata, so changing one (say `--config n_snapshots=4`) reruns
 # the notebook.
 #
 # Every path is under OUT (common.smk): the reference's results/ and figures/, or an
 # experiment's experiments/<name>/. Each notebook gets the run's configuration
 # (`config`, `experiment`) and shows it at the top, flagging what differs from the
 # reference (coal.study.notebook.configuration).
+
+
+# The shape of every notebook rule; it builds nothing itself (its wildcard matches no name).
+rule notebook:
+    input:
+        notebook="notebooks/{notebook}.ipynb",
+        runner=NOTEBOOK_RUNNER,
+    output:
+        html=out("results/notebooks/{notebook}.html"),
+    log:
+        **notebook_log("{notebook}"),
+    params:
+        parameters={},
+    wildcard_constraints:
+        notebook="(?!)",
+    script:
+        "../scripts/run_notebook.py"
+
 
 SIMS = {run: out(f"results/sim/{run}.json") for run in RUNS}
 SEED_SUMMARIES = {run: out(f"results/seeds/{run}.json") for run in COALITIONAL}
@@ -41,15 +60,14 @@ CALIBRATION = {
 CAPTIONS = "../report"
 
 
-rule table1:
-    """Table I: paper vs reproduced accumulated costs (notebooks/table1.ipynb)."""
+use rule notebook as table1 with:
     input:
         notebook="notebooks/table1.ipynb",
+        runner=NOTEBOOK_RUNNER,
         sims=list(SIMS.values()),
         seeds=list(SEED_SUMMARIES.values()),
         references=REFERENCES,
-        sources=notebook_sources("notebooks/table1.ipynb"),
-        renderer=RENDERER,
+        code=code("*.py"),
     output:
         json=TABLE1["json"],
         csv=TABLE1["csv"],
@@ -60,12 +78,11 @@ rule table1:
             category="Rendered notebooks",
         ),
     log:
-        notebook=out("results/notebooks/table1.ipynb"),
-        stderr=out("results/logs/table1.log"),
+        **notebook_log("table1"),
     benchmark:
         out("results/logs/benchmarks/table1.tsv")
     params:
-        parameters=papermill_args(
+        parameters=dict(
             sims=SIMS,
             config=RUN_CONFIG,
             experiment=EXPERIMENT_NAME,
@@ -75,17 +92,14 @@ rule table1:
             out_csv=TABLE1["csv"],
             out_md=TABLE1["md"],
         ),
-    shell:
-        NOTEBOOK_SHELL
 
 
-rule fig_states:
-    """Fig. 1: the 16 states under CEN, DEC, COO(a), COO(b) (notebooks/fig_states.ipynb)."""
+use rule notebook as fig_states with:
     input:
         notebook="notebooks/fig_states.ipynb",
+        runner=NOTEBOOK_RUNNER,
         sims=[SIMS[run] for run in FIG1_RUNS],
-        sources=notebook_sources("notebooks/fig_states.ipynb"),
-        renderer=RENDERER,
+        code=code("*.py"),
     output:
         png=report(FIG_STATES["png"], caption=f"{CAPTIONS}/fig_states.rst", category="Figures"),
         pdf=FIG_STATES["pdf"],
@@ -95,29 +109,25 @@ rule fig_states:
             category="Rendered notebooks",
         ),
     log:
-        notebook=out("results/notebooks/fig_states.ipynb"),
-        stderr=out("results/logs/fig_states.log"),
+        **notebook_log("fig_states"),
     benchmark:
         out("results/logs/benchmarks/fig_states.tsv")
     params:
-        parameters=papermill_args(
+        parameters=dict(
             sims={run: SIMS[run] for run in FIG1_RUNS},
             config=RUN_CONFIG,
             experiment=EXPERIMENT_NAME,
             out_png=FIG_STATES["png"],
             out_pdf=FIG_STATES["pdf"],
         ),
-    shell:
-        NOTEBOOK_SHELL
 
 
-rule fig_coalitions:
-    """Fig. 2: coalitions and enabled links over time under COO(b)."""
+use rule notebook as fig_coalitions with:
     input:
         notebook="notebooks/fig_coalitions.ipynb",
+        runner=NOTEBOOK_RUNNER,
         sim=SIMS["coo_b"],
-        sources=notebook_sources("notebooks/fig_coalitions.ipynb"),
-        renderer=RENDERER,
+        code=code("*.py"),
     output:
         png=report(
             FIG_COALITIONS["png"], caption=f"{CAPTIONS}/fig_coalitions.rst", category="Figures"
@@ -129,12 +139,11 @@ rule fig_coalitions:
             category="Rendered notebooks",
         ),
     log:
-        notebook=out("results/notebooks/fig_coalitions.ipynb"),
-        stderr=out("results/logs/fig_coalitions.log"),
+        **notebook_log("fig_coalitions"),
     benchmark:
         out("results/logs/benchmarks/fig_coalitions.tsv")
     params:
-        parameters=papermill_args(
+        parameters=dict(
             sim=SIMS["coo_b"],
             config=RUN_CONFIG,
             experiment=EXPERIMENT_NAME,
@@ -142,29 +151,25 @@ rule fig_coalitions:
             out_png=FIG_COALITIONS["png"],
             out_pdf=FIG_COALITIONS["pdf"],
         ),
-    shell:
-        NOTEBOOK_SHELL
 
 
-rule calibration:
-    """The calibration of the parameters the paper leaves unstated (not in the default target)."""
+use rule notebook as calibration with:
     input:
         notebook="notebooks/calibration.ipynb",
-        sources=notebook_sources("notebooks/calibration.ipynb"),
-        renderer=RENDERER,
+        runner=NOTEBOOK_RUNNER,
+        references=REFERENCES,
+        code=code("*.py", "claims"),
     output:
         **CALIBRATION,
     log:
-        notebook=out("results/notebooks/calibration.ipynb"),
-        stderr=out("results/logs/calibration.log"),
+        **notebook_log("calibration"),
     benchmark:
         out("results/logs/benchmarks/calibration.tsv")
     threads: CALIBRATION_PROCESSES
     params:
-        parameters=papermill_args(
+        parameters=dict(
             out_json=CALIBRATION["json"],
             quick=bool(config["calibration_quick"]),
             processes=CALIBRATION_PROCESSES,
+            references=REFERENCES,
         ),
-    shell:
-        NOTEBOOK_SHELL

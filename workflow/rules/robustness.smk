@@ -22,7 +22,8 @@
 # SWEEP_DIR, SWEEP_SPACE and the chunk functions live in common.smk (Snakemake's lint
 # wants rules and functions in separate files).
 
-STUDY_CLI = "src/coal/study/cli.py"
+#: The sweep's code: the study's modules, the sweep's and the claims' (each row holds margins).
+SWEEP_CODE = code("*.py", "robustness", "claims")
 
 
 rule sweep_chunk:
@@ -30,9 +31,7 @@ rule sweep_chunk:
     input:
         space=SWEEP_SPACE,
         references=REFERENCES,
-        # the dispatcher itself, and the closure of the command it runs (not the other
-        # commands': a new figure or claim report must not rerun the sweep)
-        sources=[STUDY_CLI, *sources("coal.cli", "coal.study.robustness.commands")],
+        code=SWEEP_CODE,
     output:
         csv=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.csv",
         timings=f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.timings.csv",
@@ -61,9 +60,9 @@ rule sweep_merge:
     """The preset's points.csv: every chunk's rows, in point order (and their timings)."""
     input:
         space=SWEEP_SPACE,
-        chunks=sweep_chunk_files("rows"),
-        timings=sweep_chunk_files("timings"),
-        sources=[STUDY_CLI, *sources("coal.cli", "coal.study.robustness.commands")],
+        chunks=sweep_chunk_files(".csv"),
+        timings=sweep_chunk_files(".timings.csv"),
+        code=SWEEP_CODE,
     output:
         points=f"{SWEEP_DIR}/points.csv",
         # wall and CPU times differ on every run: a log, never a committed result

@@ -28,30 +28,38 @@
 
 ROBUSTNESS_PRESET = str(config.get("sweep", "laptop"))
 ROBUSTNESS_COMMITTED = "laptop"  # the preset whose outputs are committed and shown in the README
-_RB_DIR = f"results/robustness/{ROBUSTNESS_PRESET}"
-_RB_FIGS = "figures" if ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED else f"{_RB_DIR}/figures"
-ROBUSTNESS = {
-    "json": out(f"{_RB_DIR}/summary.json"),
-    "md": out(f"{_RB_DIR}/summary.md"),
-    "fig_space": out(f"{_RB_FIGS}/robustness_space.png"),
-    "fig_claims": out(f"{_RB_FIGS}/robustness_claims.png"),
-    "fig_sensitivity": out(f"{_RB_FIGS}/sensitivity.png"),
-    "html": out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.html"),
-}
-ROBUSTNESS_README_STAMP = f"{_RB_DIR}/summary.readme.md"
 _RB_INJECTS = IS_REFERENCE and ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED
 
 
-rule robustness_analysis:
-    """The robustness study: consistent set, claim robustness, sensitivity, verdict."""
+_RB_SWEEP = SWEEP_DIR.format(preset=ROBUSTNESS_PRESET)
+_RB_FIGURES = "figures" if ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED else f"{_RB_SWEEP}/figures"
+#: Every path of the configured preset's analysis, in one mapping: its inputs (the shared
+#: sweep, the run's claims) and its outputs (under OUT).
+RB = {
+    "points": rules.sweep_merge.output.points.format(preset=ROBUSTNESS_PRESET),
+    "space": SWEEP_SPACE.format(preset=ROBUSTNESS_PRESET),
+    "claims": rules.claims.output.json,
+    "json": out(f"{_RB_SWEEP}/summary.json"),
+    "md": out(f"{_RB_SWEEP}/summary.md"),
+    "fig_space": out(f"{_RB_FIGURES}/robustness_space.png"),
+    "fig_claims": out(f"{_RB_FIGURES}/robustness_claims.png"),
+    "fig_sensitivity": out(f"{_RB_FIGURES}/sensitivity.png"),
+    "html": out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.html"),
+    "readme_stamp": f"{_RB_SWEEP}/summary.readme.md",
+}
+#: The outputs of the notebook (the rule's outputs, and the `robustness` target's).
+ROBUSTNESS = {k: RB[k] for k in ("json", "md", "fig_space", "fig_claims", "fig_sensitivity", "html")}
+
+
+use rule notebook as robustness_analysis with:
     input:
         notebook="notebooks/robustness.ipynb",
-        points=f"{_RB_DIR}/points.csv",
-        space=f"config/sweep/{ROBUSTNESS_PRESET}.yaml",
+        runner=NOTEBOOK_RUNNER,
+        points=RB["points"],
+        space=RB["space"],
         references=REFERENCES,
-        claims=out("results/claims.json"),
-        sources=notebook_sources("notebooks/robustness.ipynb"),
-        renderer=RENDERER,
+        claims=RB["claims"],
+        code=code("*.py", "robustness", "claims"),
     output:
         **{
             **ROBUSTNESS,
@@ -72,24 +80,21 @@ rule robustness_analysis:
             },
         },
     log:
-        notebook=out(f"results/notebooks/robustness_{ROBUSTNESS_PRESET}.ipynb"),
-        stderr=out(f"results/logs/robustness_{ROBUSTNESS_PRESET}.log"),
+        **notebook_log(f"robustness_{ROBUSTNESS_PRESET}"),
     benchmark:
         out(f"results/logs/benchmarks/robustness_analysis_{ROBUSTNESS_PRESET}.tsv")
     params:
-        parameters=papermill_args(
-            points=f"{_RB_DIR}/points.csv",
-            space=f"config/sweep/{ROBUSTNESS_PRESET}.yaml",
+        parameters=dict(
+            points=RB["points"],
+            space=RB["space"],
             references=REFERENCES,
-            claims=out("results/claims.json"),
-            out_json=ROBUSTNESS["json"],
-            out_md=ROBUSTNESS["md"],
-            fig_space=ROBUSTNESS["fig_space"],
-            fig_claims=ROBUSTNESS["fig_claims"],
-            fig_sensitivity=ROBUSTNESS["fig_sensitivity"],
+            claims=RB["claims"],
+            out_json=RB["json"],
+            out_md=RB["md"],
+            fig_space=RB["fig_space"],
+            fig_claims=RB["fig_claims"],
+            fig_sensitivity=RB["fig_sensitivity"],
         ),
-    shell:
-        NOTEBOOK_SHELL
 
 
 if _RB_INJECTS:
@@ -97,10 +102,10 @@ if _RB_INJECTS:
     rule robustness_readme:
         """Inject the laptop preset's summary.md between the README's robustness markers."""
         input:
-            summary=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.md",
-            sources=sources("coal.cli", "coal.study.cli"),
+            summary=rules.robustness_analysis.output.md,
+            code=code("*.py"),
         output:
-            stamp=f"results/robustness/{ROBUSTNESS_COMMITTED}/summary.readme.md",
+            stamp=RB["readme_stamp"],
         log:
             out("results/logs/robustness_readme.log"),
         benchmark:
@@ -117,4 +122,4 @@ rule robustness:
     """Target: the robustness study of the preset `--config sweep=...` (default: laptop)."""
     input:
         *ROBUSTNESS.values(),
-        *([ROBUSTNESS_README_STAMP] if _RB_INJECTS else []),
+        *([RB["readme_stamp"]] if _RB_INJECTS else []),

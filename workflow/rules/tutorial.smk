@@ -12,13 +12,12 @@ CUSTOM_NETWORK = {
 }
 
 
-rule custom_network:
-    """Tutorial: CEN, DEC, COO on a two-source network (notebooks/custom_network.ipynb)."""
+use rule notebook as custom_network with:
     input:
         notebook="notebooks/custom_network.ipynb",
+        runner=NOTEBOOK_RUNNER,
         network=CUSTOM_NETWORK_FILE,
-        sources=notebook_sources("notebooks/custom_network.ipynb"),
-        renderer=RENDERER,
+        code=code("*.py"),
     output:
         **{
             **CUSTOM_NETWORK,
@@ -37,11 +36,12 @@ rule custom_network:
                 category="Rendered notebooks",
             ),
         },
+    # the tutorial does not depend on the configuration: always the reference's paths
     log:
         notebook="results/notebooks/custom_network.ipynb",
         stderr="results/logs/custom_network.log",
     params:
-        parameters=papermill_args(
+        parameters=dict(
             network=CUSTOM_NETWORK_FILE,
             out_json=CUSTOM_NETWORK["json"],
             out_states_png=CUSTOM_NETWORK["states_png"],
@@ -49,5 +49,3 @@ rule custom_network:
             out_coalitions_png=CUSTOM_NETWORK["coalitions_png"],
             out_coalitions_pdf=CUSTOM_NETWORK["coalitions_pdf"],
         ),
-    shell:
-        NOTEBOOK_SHELL

@@ -57,6 +57,7 @@ __all__ = [
     "Range",
     "Space",
     "SpaceError",
+    "chunk_ranges",
     "load_space",
 ]
 
@@ -627,3 +628,22 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
     )
     space.points()  # every decoded point must be a valid config
     return space
+
+
+def chunk_ranges(path: str | Path, size: int) -> list[tuple[int, int]]:
+    """Return ``(start, stop)`` of every chunk of a space file's design.
+
+    A chunk is ``size`` consecutive points (the last one may be shorter), named by its
+    half-open point range, so chunks of different sizes never share a name. The file is
+    validated in full (:func:`load_space`).
+
+    Raises
+    ------
+    SpaceError
+        If the space file is not allowed, or ``size`` is not an integer >= 1.
+
+    """
+    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+        raise SpaceError(f"chunk size {size!r} is not allowed: must be an integer >= 1")
+    n = len(load_space(path).points())
+    return [(a, min(a + size, n)) for a in range(0, n, size)]
