@@ -2,7 +2,7 @@
 # packaged defaults in src/coal/config/defaults.yaml (shared with `coal run`),
 # loaded by the Snakefile as a second configfile. Any key of either file can be
 # overridden on the command line, e.g. `snakemake -j2 --config horizon=12`.
-# Allowed values: config/workflow.schema.yaml and src/coal/config/schema.yaml.
+# Allowed values: workflow/schemas/workflow.schema.yaml and src/coal/config/schema.yaml.
 #
 # These values and the packaged defaults are the reference: what results/, figures/ and
 # the README show. Any other value makes the run an experiment, written to
