@@ -3,14 +3,13 @@
 :func:`coal.study.workflow.check_config` is what ``workflow/rules/common.smk`` runs at
 parse time; ``tests/test_workflow.py`` and ``tests/test_experiments.py`` check the same
 messages through ``snakemake``. Here: the function itself, the file each simulation reads
-(``--config FILE``), the chunks of a sweep and the per-layer code inputs of the rules.
+(``--config FILE``) and the chunks of a sweep. That editing a claim reruns no simulation
+is ``tests/test_workflow.py``'s (a dry run in a copy).
 """
 
 from __future__ import annotations
 
 import json
-import re
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -189,19 +188,7 @@ def test_a_bad_chunk_size_is_refused(size: Any) -> None:
         chunk_ranges(REPO / "config/sweep/smoke.yaml", size)
 
 
-# ---------------------------------------------------------------- code inputs by layer
-
-
-def _smk_code_call(rule: str) -> str:
-    """The `code(...)` call of a rule's input in the workflow's .smk files."""
-    for smk in (REPO / "workflow/rules").glob("*.smk"):
-        text = smk.read_text()
-        m = re.search(rf"^(?:rule|use rule \w+ as) {rule}\b.*?\n(?=\S)", text, re.S | re.M)
-        if m:
-            found = re.search(r"code=(\w+|code\([^)]*\))", m.group(0))
-            assert found, f"rule {rule} declares no code input"
-            return found.group(1)
-    raise AssertionError(f"no rule {rule}")
+# ---------------------------------------------------------------- the workflow's shape
 
 
 def test_the_workflow_holds_no_import_tracker_and_no_set_flags() -> None:
@@ -210,33 +197,3 @@ def test_the_workflow_holds_no_import_tracker_and_no_set_flags() -> None:
         assert gone not in text, gone
     lines = len((REPO / "workflow/rules/common.smk").read_text().splitlines())
     assert lines <= 150, f"common.smk has {lines} lines"
-
-
-def test_no_simulation_depends_on_the_claims_or_the_study_at_large() -> None:
-    assert _smk_code_call("sim") == "code()"
-    seeds = _smk_code_call("seeds")
-    assert "claims" not in seeds and '"*.py"' not in seeds, seeds
-
-
-def test_a_study_copy_of_the_code_function_picks_layers(tmp_path: Path) -> None:
-    """The glob of common.smk's code(): the core alone, or the core and named study files."""
-    text = (REPO / "workflow/rules/common.smk").read_text()
-    source = re.search(r"^def code\(.*?\n(?=\S)", text, re.S | re.M)
-    assert source
-    namespace: dict[str, Any] = {}
-    exec("from glob import glob\n" + source.group(0), namespace)
-    root = tmp_path / "repo"
-    shutil.copytree(REPO / "src", root / "src", ignore=shutil.ignore_patterns("__pycache__"))
-    import os
-
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        core = namespace["code"]()
-        claims = namespace["code"]("*.py", "claims")
-    finally:
-        os.chdir(cwd)
-    assert "src/coal/mpc.py" in core and "src/coal/config/defaults.yaml" in core
-    assert not [f for f in core if "/study/" in f]
-    assert "src/coal/study/claims/costs.py" in claims and "src/coal/study/tables.py" in claims
-    assert not [f for f in claims if "/robustness/" in f or "/identification/" in f]

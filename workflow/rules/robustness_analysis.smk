@@ -38,7 +38,7 @@ _RB_FIGURES = "figures" if ROBUSTNESS_PRESET == ROBUSTNESS_COMMITTED else f"{_RB
 RB = {
     "points": rules.sweep_merge.output.points.format(preset=ROBUSTNESS_PRESET),
     "space": SWEEP_SPACE.format(preset=ROBUSTNESS_PRESET),
-    "claims": rules.claims.output.json,
+    "claims": str(rules.claims.output.json),  # a plain string: params are pickled for the script
     "json": out(f"{_RB_SWEEP}/summary.json"),
     "md": out(f"{_RB_SWEEP}/summary.md"),
     "fig_space": out(f"{_RB_FIGURES}/robustness_space.png"),
