@@ -197,3 +197,35 @@ def test_the_workflow_holds_no_import_tracker_and_no_set_flags() -> None:
         assert gone not in text, gone
     lines = len((REPO / "workflow/rules/common.smk").read_text().splitlines())
     assert lines <= 150, f"common.smk has {lines} lines"
+
+
+def _run_notebook() -> Any:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "run_notebook", REPO / "workflow/scripts/run_notebook.py"
+    )
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_notebook_parameters_keep_the_order_and_types_of_papermills_command_line() -> None:
+    """The injected cell of a committed notebook: YAML values first (mappings sorted, as
+    ``-y`` gave them), then text (``-r``), each group in the rule's order."""
+    order = _run_notebook().papermill_order
+    given = {"sims": {"dec": "d.json", "cen": "c.json"}, "out": "t.json", "n": 4, "e": None}
+    injected = order(given)
+    assert list(injected) == ["sims", "n", "e", "out"]
+    assert list(injected["sims"]) == ["cen", "dec"] and injected == given
+    assert order({"a": "x", "b": "y"}) == {"a": "x", "b": "y"}
+
+
+def test_the_notebook_kernel_check_names_the_fix(monkeypatch: pytest.MonkeyPatch) -> None:
+    module = _run_notebook()
+    assert module.check_kernel() is None  # `make setup` registered the kernel in the venv
+    monkeypatch.setattr(module, "KERNEL", "no-such-kernel")
+    problem = module.check_kernel()
+    assert problem and "Jupyter kernel no-such-kernel is not registered in" in problem
+    assert "make reproduce" in problem and "ipykernel install --sys-prefix" in problem
