@@ -182,9 +182,6 @@ def test_the_repositorys_references_yaml_is_the_packaged_one() -> None:
 
 
 #: Library modules that still locate the repository (owned elsewhere; see issue 15, item 7).
-LOCATES_REPOSITORY = {SRC / "study" / "experiment.py", SRC / "study" / "notebook.py"}
-
-
 def _locates_repository(text: str) -> bool:
     """Whether code climbs from ``__file__`` (``Path(__file__)...parents``) or imports a root."""
     for node in ast.walk(ast.parse(text)):
@@ -198,8 +195,6 @@ def _locates_repository(text: str) -> bool:
 
 @pytest.mark.parametrize("path", [*CORE, *STUDY], ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_library_modules_never_locate_the_repository(path: Path) -> None:
-    if path in LOCATES_REPOSITORY:
-        pytest.skip("exempt until its owner passes the path in")
     assert not _locates_repository(path.read_text()), f"{path.name} climbs from __file__"
 
 

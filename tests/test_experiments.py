@@ -402,3 +402,14 @@ def test_rendered_notebooks_show_results_first_and_load_nothing(name: str) -> No
     assert comment.startswith("# Parameters") and comment.split(":")[0] not in html
     assert setup["outputs"] or name == "custom_network"  # the configuration table stays
     assert "cdnjs" not in html and "<script src=" not in html
+
+
+def test_project_root_is_found_from_notebooks_and_refused_outside(tmp_path: Path) -> None:
+    from coal.study.experiment import project_root
+
+    assert project_root(REPO / "notebooks") == REPO.resolve()  # JupyterLab's working directory
+    assert project_root(REPO) == REPO.resolve()
+    (tmp_path / "Snakefile").write_text("")  # half a checkout is not one
+    wanted = r"no coal checkout at or above .*: none holds Snakefile and config/workflow.yaml"
+    with pytest.raises(FileNotFoundError, match=wanted):
+        project_root(tmp_path)

@@ -8,6 +8,7 @@ printshellcmds: true
 keep-going: true
 # Make-like: an input whose modification time is newer than the outputs reruns
 # them, even when its content is unchanged (Snakemake otherwise compares the
-# checksums of small inputs and skips the job), so touching src/coal/x.py reruns
-# exactly what imports it.
+# checksums of small inputs and skips the job), so touching a source file reruns
+# the rules of its layer (workflow/rules/common.smk, `code`): a core module reruns
+# everything, a claim module only what reads the claims.
 max-checksum-file-size: 0

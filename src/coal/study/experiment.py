@@ -28,19 +28,21 @@ from coal.config import DEFAULTS_PATH
 __all__ = [
     "CONTROL_KEYS",
     "EXPERIMENTS_DIR",
-    "REPO_ROOT",
-    "WORKFLOW_DEFAULTS_PATH",
+    "PROJECT_MARKERS",
+    "WORKFLOW_DEFAULTS",
     "config_hash",
     "differences",
     "experiment_name",
     "output_config",
+    "project_root",
     "reference_config",
 ]
 
-#: The repository root (this file is ``src/coal/study/experiment.py``).
-REPO_ROOT = Path(__file__).resolve().parents[3]
-#: The workflow settings of the reference.
-WORKFLOW_DEFAULTS_PATH = REPO_ROOT / "config" / "workflow.yaml"
+#: The files that mark a checkout's root: the workflow and its settings. The package never
+#: climbs from its own file to find them (an installed wheel has no checkout around it).
+PROJECT_MARKERS = ("Snakefile", "config/workflow.yaml")
+#: The workflow settings of the reference, relative to the project root.
+WORKFLOW_DEFAULTS = Path("config/workflow.yaml")
 #: Where experiments write, relative to the repository root (gitignored).
 EXPERIMENTS_DIR = Path("experiments")
 
@@ -65,13 +67,39 @@ def output_config(config: Mapping[str, Any]) -> dict[str, Any]:
     return {k: config[k] for k in sorted(config) if k not in CONTROL_KEYS}
 
 
+def project_root(start: str | Path | None = None) -> Path:
+    """Return the checkout that holds the workflow: ``start`` or its nearest parent with it.
+
+    Parameters
+    ----------
+    start
+        Where to look from; default the working directory (the repository root in the
+        workflow, ``notebooks/`` in JupyterLab).
+
+    Raises
+    ------
+    FileNotFoundError
+        If no directory at or above ``start`` holds every one of :data:`PROJECT_MARKERS`.
+
+    """
+    here = (Path.cwd() if start is None else Path(start)).resolve()
+    for folder in (here, *here.parents):
+        if all((folder / marker).is_file() for marker in PROJECT_MARKERS):
+            return folder
+    raise FileNotFoundError(
+        f"no coal checkout at or above {here}: none holds {' and '.join(PROJECT_MARKERS)} "
+        "(run from the repository, or pass the paths explicitly)"
+    )
+
+
 def reference_config(workflow_defaults: str | Path | None = None) -> dict[str, Any]:
     """Return the reference configuration: packaged experiment defaults + workflow settings.
 
     Parameters
     ----------
     workflow_defaults
-        The workflow settings file; default :data:`WORKFLOW_DEFAULTS_PATH`.
+        The workflow settings file; default :data:`WORKFLOW_DEFAULTS` under
+        :func:`project_root`.
 
     Returns
     -------
@@ -79,7 +107,7 @@ def reference_config(workflow_defaults: str | Path | None = None) -> dict[str, A
         Every key that shapes the outputs (:func:`output_config`), sorted.
 
     """
-    path = WORKFLOW_DEFAULTS_PATH if workflow_defaults is None else Path(workflow_defaults)
+    path = Path(workflow_defaults) if workflow_defaults else project_root() / WORKFLOW_DEFAULTS
     return output_config({**_read(DEFAULTS_PATH), **_read(path)})
 
 

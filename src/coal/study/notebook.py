@@ -20,7 +20,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from coal.study.experiment import REPO_ROOT, differences, reference_config
+from coal.study.experiment import differences, project_root, reference_config
 
 __all__ = [
     "REFERENCE_PARAMETERS",
@@ -157,7 +157,7 @@ def reference_parameters(notebook: str, **given: Any) -> dict[str, Any]:
         elif value is None and default is None and name in reference:
             value = reference[name]
         elif value is None:
-            value = _resolve(default, REPO_ROOT)
+            value = _resolve(default, project_root())
         out[name] = value
     return out
 
