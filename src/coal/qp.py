@@ -12,7 +12,7 @@ updates ``b``. There are two ways to the same :class:`QPData`:
   same problem as a readable cvxpy DPP problem and compile it once (tens of
   milliseconds, and a 1.5 s import); the affine map ``x0 -> b`` is read off
   cvxpy's parameter tensor. It is the reference the direct builder is tested
-  against (``tests/test_qp_backends.py``: equal data to 1e-14).
+  against (``tests/core/test_qp_backends.py``: equal data to 1e-14).
 
 This is the only module that touches cvxpy, and only on the cvxpy backend.
 """

@@ -5,7 +5,7 @@ controller answers (it starts a single-node SLURM on localhost when none does).
 Plain ``make test`` does not collect this file (see ``tests/conftest.py``).
 
 Every run happens in a temporary copy of the repository, with ``PYTHONPATH`` on
-the copy's ``src``, as in ``tests/test_workflow.py``. A run with
+the copy's ``src``, as in ``tests/workflow/test_workflow.py``. A run with
 ``--profile profiles/slurm`` must give the same bytes as ``snakemake -j2`` in a
 copy laid out the same way, for every output: JSON, CSV, Markdown, figures,
 executed and rendered notebooks and the README the workflow rewrites. Only logs

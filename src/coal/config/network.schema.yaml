@@ -1,6 +1,6 @@
 # JSON Schema of a network file (`coal run --network FILE.yaml`, coal.load_network).
 # coal checks the same rules itself, with messages that name the key or the node;
-# tests/test_networks.py checks that both accept and refuse the same files. What a
+# tests/core/test_networks.py checks that both accept and refuse the same files. What a
 # schema cannot say (a node with no flow, a node no source reaches) is checked by
 # coal.network.FlowNetwork when the network is built.
 $schema: "https://json-schema.org/draft/2020-12/schema"

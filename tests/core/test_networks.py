@@ -383,7 +383,7 @@ def test_network_schema_and_loader_agree(tmp_path: Path, data: object, valid: bo
     from coal.network import network_from_mapping
 
     schema = yaml.safe_load(
-        (Path(__file__).parents[1] / "src/coal/config/network.schema.yaml").read_text()
+        (Path(__file__).parents[2] / "src/coal/config/network.schema.yaml").read_text()
     )
     jsonschema.Draft202012Validator.check_schema(schema)
     assert jsonschema.Draft202012Validator(schema).is_valid(data) is valid
@@ -395,7 +395,7 @@ def test_network_schema_and_loader_agree(tmp_path: Path, data: object, valid: bo
 
 
 def test_the_example_network_file_loads_and_runs() -> None:
-    net = load_network(Path(__file__).parents[1] / "config/networks/two_sources.yaml")
+    net = load_network(Path(__file__).parents[2] / "config/networks/two_sources.yaml")
     assert net.sources == (0, 5) and net.sinks == (4,)
     r = simulate(load_config(overrides=FAST), "coo_b", network=net)
     _mass_balance(r)

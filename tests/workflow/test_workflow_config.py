@@ -1,10 +1,10 @@
 """The workflow's configuration, without Snakemake: typing, validation, the jobs' file.
 
 :func:`coal.study.workflow.check_config` is what ``workflow/rules/common.smk`` runs at
-parse time; ``tests/test_workflow.py`` and ``tests/test_experiments.py`` check the same
+parse time; ``tests/workflow/test_workflow.py`` and ``tests/workflow/test_experiments.py`` check the same
 messages through ``snakemake``. Here: the function itself, the file each simulation reads
 (``--config FILE``) and the chunks of a sweep. That editing a claim reruns no simulation
-is ``tests/test_workflow.py``'s (a dry run in a copy).
+is ``tests/workflow/test_workflow.py``'s (a dry run in a copy).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from coal.config import ConfigError, load_config, load_schema, parse_overrides
 from coal.study.robustness.space import SpaceError, chunk_ranges, load_space
 from coal.study.workflow import WorkflowConfigError, check_config, job_config, yaml_typed
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCHEMA = "workflow/schemas/workflow.schema.yaml"
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 LAB_VENV = REPO / ".venv-lab"
 #: The jupyter server's packages: none may be in the jobs' environment.
 SERVER_STACK = ["rfc3987-syntax", "jupyterlab", "jupyter-server", "jupyterlab-server"]

@@ -31,7 +31,7 @@ import pytest
 
 from conftest import end_group, run_child, spawn
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 VENV = BIN.parent
 LAB_VENV = REPO / ".venv-lab"

@@ -392,7 +392,7 @@ def test_config_documents_every_field_and_points_at_real_files() -> None:
 @pytest.mark.parametrize("name", ["table1", "fig_states", "fig_coalitions", "custom_network"])
 def test_rendered_notebooks_show_results_first_and_load_nothing(name: str) -> None:
     """The set-up cell (tag hide-input) and the parameter cells are out of the HTML, in the
-    executed .ipynb; the HTML names no CDN (tests/test_browser.py opens one offline)."""
+    executed .ipynb; the HTML names no CDN (tests/workflow/test_browser.py opens one offline)."""
     html = (REPO / f"results/notebooks/{name}.html").read_text()
     executed = json.loads((REPO / f"results/notebooks/{name}.ipynb").read_text())
     setup = next(c for c in executed["cells"] if "hide-input" in c["metadata"].get("tags", []))

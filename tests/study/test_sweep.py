@@ -37,7 +37,7 @@ from coal.study.robustness.space import SpaceError, load_space
 from coal.study.robustness.sweep import Batch, parse_selection, run_points, run_sweep
 from coal.study.tables import load_references
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 REFS = REPO / "references.yaml"
 #: Short runs for the unit tests (plumbing, not the paper's numbers).
 SHORT = {"steps": 12, "horizon": 6}

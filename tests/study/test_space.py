@@ -23,7 +23,7 @@ from coal.study.calibration import physical_start
 from coal.study.robustness.space import DERIVED, SCHEMA_FILE, Levels, Range, SpaceError, load_space
 from coal.study.tables import load_references
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SWEEP = REPO / "config" / "sweep"
 PRESETS = ("smoke", "laptop", "laptop_free", "full")
 SCHEMA = yaml.safe_load(SCHEMA_FILE.read_text())

@@ -24,7 +24,7 @@ from coal.study.identification.cli import main as ident_cli
 from coal.study.identification.lattice import BOUNDS, Cell, PresetError, load_preset
 from coal.study.identification.verdicts import holm, splits, word
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "config/identification/tiny.yaml"
 
 

@@ -40,7 +40,7 @@ def net() -> FlowNetwork:
 
 def _mpc(net: FlowNetwork, nodes: tuple[int, ...], **kw: Any) -> PlayerMPC:
     """A player on the interior-point route (Clarabel + polish), whose invariants these are;
-    ``tests/test_activeset.py`` holds the active-set route's."""
+    ``tests/core/test_activeset.py`` holds the active-set route's."""
     return PlayerMPC(net, nodes, **{**WEIGHTS, "active_set": False, **kw})
 
 

@@ -36,7 +36,7 @@ from coal.study.robustness import summary as S
 from coal.study.robustness import verdicts as V
 from coal.study.tables import Reference, load_references
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 #: SALib's bootstrap as the study runs it.
 SALIB: dict[str, Any] = {"confidence": V.CONFIDENCE, "seed": sets.SEED}
 

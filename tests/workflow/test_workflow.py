@@ -31,7 +31,7 @@ from coal.study.notebook import ParameterError, require_file, require_files, req
 from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
 from conftest import group_alive, run_child, spawn
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
 JUPYTER = Path(sys.prefix) / "share" / "jupyter"
 TIMEOUT = 1200

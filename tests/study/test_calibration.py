@@ -204,7 +204,7 @@ def test_the_notebook_takes_its_numbers_from_the_references_parameter(tmp_path) 
 
     from coal.study.tables import REFERENCES_PATH
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     refs = tmp_path / "refs.yaml"
     refs.write_text(REFERENCES_PATH.read_text().replace("value: 4.68e+4", "value: 4.70e+4"))
     out = tmp_path / "calibration.json"
@@ -234,7 +234,7 @@ def test_the_committed_record_is_byte_stable() -> None:
 
     from coal.study.precision import stable_json
 
-    path = Path(__file__).resolve().parents[1] / "results" / "calibration.json"
+    path = Path(__file__).resolve().parents[2] / "results" / "calibration.json"
     text = path.read_text()
     record = json.loads(text)
     assert not [k for k in record if "runtime" in k or k.endswith("_s")], sorted(record)
