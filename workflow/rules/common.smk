@@ -13,6 +13,7 @@ from pathlib import Path
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version
 
+from coal import SCHEMES
 from coal.study.experiment import EXPERIMENTS_DIR, differences, experiment_name, output_config
 from coal.study.workflow import check_config, job_config
 
@@ -78,8 +79,8 @@ SEEDS = (
 )
 
 # Table I's runs, and the coalitional ones that are also run once per pairing seed.
-RUNS = ["cen", "dec", "coo_a", "coo_b", "cir_a", "cir_b"]
-COALITIONAL = [r for r in RUNS if "_" in r]
+RUNS = [scheme.run_id for scheme in SCHEMES]
+COALITIONAL = [scheme.run_id for scheme in SCHEMES if scheme.coalitional]
 
 
 def scheme_args(run):
