@@ -1,10 +1,10 @@
 """The workflow's configuration, without Snakemake: typing, validation, the jobs' file.
 
 :func:`coal.study.workflow.check_config` is what ``workflow/rules/common.smk`` runs at
-parse time; ``tests/workflow/test_workflow.py`` and ``tests/workflow/test_experiments.py`` check the same
-messages through ``snakemake``. Here: the function itself, the file each simulation reads
-(``--config FILE``) and the chunks of a sweep. That editing a claim reruns no simulation
-is ``tests/workflow/test_workflow.py``'s (a dry run in a copy).
+parse time; ``tests/workflow/test_workflow.py`` and ``tests/workflow/test_experiments.py``
+check the same messages through ``snakemake``. Here: the function itself, the file each
+simulation reads (``--config FILE``) and the chunks of a sweep. That editing a claim
+reruns no simulation is ``tests/workflow/test_workflow.py``'s (a dry run in a copy).
 """
 
 from __future__ import annotations
