@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # only a type: reading results must not load the controllers
 __all__ = [
     "COST_INDICES",
     "CRITERIA",
+    "IMBALANCE_RESOLUTION",
     "PAIRINGS",
     "BargainingEvent",
     "Criterion",
@@ -300,6 +301,13 @@ def _sequential(
     return list(range(len(candidates)))
 
 
+#: Imbalance gaps that agree to this (state units) are ties, visited in link order. The
+#: grid's exact ties (two pairs each a quarter off) come out of the QPs a few 1e-12 apart,
+#: in an order that depends on the solver's path; 1e-6 is 1000 times the polish's KKT
+#: tolerance, and 4e-6 of a quarter, so no real imbalance is merged with another.
+IMBALANCE_RESOLUTION = 1e-6
+
+
 @register_pairing("imbalance")
 def _imbalance(
     structure: Sequence[Coalition],
@@ -309,14 +317,14 @@ def _imbalance(
     """Largest difference of mean deviation from the set-point first.
 
     In a flow network the benefit of cooperating comes from moving water from a
-    full player to an empty one.
+    full player to an empty one. Gaps equal to :data:`IMBALANCE_RESOLUTION` are ties.
     """
     if context.x is None:
         raise ValueError("imbalance pairing needs the state x")
     x = context.x
     dev = [float(np.mean(x[list(p.nodes)]) - context.setpoint) for p in structure]
-    gap = [abs(dev[a] - dev[b]) for a, b, _ in candidates]
-    return sorted(range(len(candidates)), key=lambda k: (-round(gap[k], 12), k))
+    level = [round(abs(dev[a] - dev[b]) / IMBALANCE_RESOLUTION) for a, b, _ in candidates]
+    return sorted(range(len(candidates)), key=lambda k: (-level[k], k))
 
 
 def pair_players(

@@ -7,7 +7,14 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from coal.bargaining import bargain, chi_merger, chi_standing, pair_players, shapley
+from coal.bargaining import (
+    IMBALANCE_RESOLUTION,
+    bargain,
+    chi_merger,
+    chi_standing,
+    pair_players,
+    shapley,
+)
 from coal.coalitions import (
     Coalition,
     Structure,
@@ -279,6 +286,39 @@ def test_imbalance_pairs_the_largest_gap_first() -> None:
     assert [link for *_, link in out] == [(0, 2), (1, 3)]
     out = pair_players(singletons(4), net.links, "sequential")
     assert [link for *_, link in out] == [(0, 1), (2, 3)]
+
+
+def test_imbalance_breaks_an_exact_tie_by_link_order_not_by_rounding_noise() -> None:
+    # A line 0-1-2 with node 1 at the set-point and the ends a quarter off: the gaps of
+    # (0,1) and (1,2) tie, and whichever is visited first takes node 1. A QP returns such
+    # states a few 1e-12 apart; the tie must still go to the first link.
+    net = FlowNetwork.from_links(3, [(0, 1), (1, 2)], sources=[(0, None)])
+    for noise in (0.0, 3e-12, -3e-12, 5e-10):
+        x = np.array([0.25, 0.5, 0.75 + noise])
+        out = pair_players(singletons(3), net.links, "imbalance", x=x, setpoint=0.5)
+        assert [link for *_, link in out] == [(0, 1)], noise
+    # a real difference, 100 times the resolution, still orders the pairs
+    x = np.array([0.25, 0.5, 0.75 + 100 * IMBALANCE_RESOLUTION])
+    out = pair_players(singletons(3), net.links, "imbalance", x=x, setpoint=0.5)
+    assert [link for *_, link in out] == [(1, 2)]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(0, 16), min_size=9, max_size=9),
+    st.lists(st.floats(-1e-9, 1e-9), min_size=9, max_size=9),
+)
+def test_imbalance_matching_is_blind_to_solver_noise(levels: list[int], noise: list[float]) -> None:
+    # States on the sixteenths (where the grid's ties live), moved by less than the polish's
+    # 1e-9: the same pairs in the same order.
+    net = grid_network(3)
+    x = np.array(levels) / 16.0
+
+    def links(state: np.ndarray) -> list[tuple[int, int]]:
+        out = pair_players(singletons(9), net.links, "imbalance", x=state, setpoint=0.5)
+        return [link for *_, link in out]
+
+    assert links(x + np.array(noise)) == links(x)
 
 
 def test_pairing_refuses_unknown_strategy_and_missing_inputs() -> None:
