@@ -25,12 +25,14 @@ rank errors at the resolution of 1e-6 of the gap for the same reason.) The per-r
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-__all__ = ["DIGITS", "ZERO", "rounded", "stable_json"]
+__all__ = ["DIGITS", "ZERO", "csv_text", "rounded", "stable_json"]
 
 #: Significant digits of a float in a committed text artifact (see the module docstring).
 DIGITS = 6
@@ -68,3 +70,15 @@ def rounded(value: Any, digits: int = DIGITS) -> Any:
 def stable_json(value: Any, digits: int = DIGITS) -> str:
     """JSON text of ``value`` with floats at ``digits`` significant digits, ending in a newline."""
     return json.dumps(rounded(value, digits), indent=1) + "\n"
+
+
+def csv_text(
+    rows: Iterable[Mapping[str, Any]], columns: Sequence[str], cell: Callable[[Any], str]
+) -> str:
+    """CSV text of ``rows``: a header of ``columns``, each value written by ``cell``."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([cell(r.get(c)) for c in columns])
+    return buf.getvalue()

@@ -11,7 +11,6 @@ interruptions.
 from __future__ import annotations
 
 import csv
-import io
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -107,20 +106,11 @@ def _parse(col: str, text: str) -> Any:
     return float(text)
 
 
-def _text(rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow([format_value(r.get(c)) for c in columns])
-    return buf.getvalue()
-
-
 def write_rows(
     path: str | Path, rows: Iterable[Mapping[str, Any]], columns: Sequence[str] = COLUMNS
 ) -> None:
     """Write ``rows`` atomically (a killed job leaves no file that looks finished)."""
-    atomic_write_text(path, _text(rows, columns))
+    atomic_write_text(path, precision.csv_text(rows, columns, format_value))
 
 
 def read_rows(path: str | Path, columns: Sequence[str] = COLUMNS) -> list[dict[str, Any]]:

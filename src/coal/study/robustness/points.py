@@ -26,7 +26,6 @@ Floats are written at the committed artifacts' precision
 from __future__ import annotations
 
 import csv
-import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -120,23 +119,14 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-def _csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow([format_value(r.get(c)) for c in columns])
-    return buf.getvalue()
-
-
 def write_rows(
     rows: Sequence[Mapping[str, Any]], out: str | Path, timings: str | Path | None = None
 ) -> None:
     """Write the rows as CSV, atomically; with ``timings``, ``runtime_s`` goes there instead."""
     if timings is not None:
-        atomic_write_text(timings, _csv_text(rows, TIMING_COLUMNS))
+        atomic_write_text(timings, precision.csv_text(rows, TIMING_COLUMNS, format_value))
         rows = [{**r, "runtime_s": None} for r in rows]
-    atomic_write_text(out, _csv_text(rows, COLUMNS))
+    atomic_write_text(out, precision.csv_text(rows, COLUMNS, format_value))
 
 
 def read_rows(path: str | Path) -> list[dict[str, str]]:
@@ -180,8 +170,8 @@ def merge_chunks(
             with Path(t).open(newline="") as fh:
                 t_rows += list(csv.DictReader(fh))
         t_rows.sort(key=lambda r: int(r["point"]))
-        atomic_write_text(timings_out, _csv_text(t_rows, TIMING_COLUMNS))
-    atomic_write_text(out, _csv_text(rows, COLUMNS))
+        atomic_write_text(timings_out, precision.csv_text(t_rows, TIMING_COLUMNS, format_value))
+    atomic_write_text(out, precision.csv_text(rows, COLUMNS, format_value))
 
 
 # ---------------------------------------------------------------- reading, by column
