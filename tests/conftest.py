@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -57,6 +58,20 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 #: A 3x3 grid, short horizon and few steps: every scheme runs in about a second.
 #: The pump is unbounded; q = 30 makes the cooperation costs matter, so coalitions
 #: form, are refused and dissolve within 12 steps, and indices (a) and (b) differ.
+#: What a test's copy of the repository leaves out: git, every venv (the copy runs this
+#: checkout's .venv), Snakemake's state, the outputs and the caches.
+REPO_COPY_IGNORE = shutil.ignore_patterns(
+    ".git",
+    ".venv*",
+    ".snakemake",
+    "results",
+    "figures",
+    "__pycache__",
+    ".*_cache",
+    ".hypothesis",
+    "*.egg-info",
+)
+
 SMALL = {
     "grid_size": 3,
     "state_weight": 30.0,

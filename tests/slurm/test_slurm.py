@@ -38,7 +38,7 @@ from typing import TypeVar
 
 import pytest
 
-from conftest import run_child, spawn
+from conftest import REPO_COPY_IGNORE, run_child, spawn
 
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
@@ -88,18 +88,6 @@ PIPELINES = {
 }
 COMPARED = ["table1+robustness_smoke"] if _ROBUSTNESS else ["table1"]
 
-IGNORE = shutil.ignore_patterns(
-    ".git",
-    ".venv",
-    ".venv-lab",
-    ".snakemake",
-    "results",
-    "figures",
-    "__pycache__",
-    ".*_cache",
-    ".hypothesis",
-    "*.egg-info",
-)
 
 REPORT: dict[str, object] = {}
 _REFERENCE: dict[str, dict[str, str]] = {}
@@ -121,7 +109,7 @@ class Overrun:
 
 
 def _copy_repo(dst: Path) -> Path:
-    shutil.copytree(REPO, dst, ignore=IGNORE)
+    shutil.copytree(REPO, dst, ignore=REPO_COPY_IGNORE)
     return dst
 
 

@@ -36,6 +36,7 @@ from coal.study.robustness.points import (
 from coal.study.robustness.space import SpaceError, load_space
 from coal.study.robustness.sweep import Batch, parse_selection, run_points, run_sweep
 from coal.study.tables import load_references
+from conftest import REPO_COPY_IGNORE
 
 REPO = Path(__file__).resolve().parents[2]
 REFS = REPO / "references.yaml"
@@ -280,17 +281,10 @@ def test_sweep_cli_and_module_accept_the_same_options() -> None:
 
 @pytest.fixture(scope="module")
 def smoke_repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    import fnmatch
     import shutil
 
-    from test_workflow import IGNORE
-
-    def ignore(folder: str, names: list[str]) -> set[str]:
-        # also any other venv next to .venv (e.g. .venv-lab): the copy runs the main one
-        return set(IGNORE(folder, names)) | set(fnmatch.filter(names, ".venv*"))
-
     dst = tmp_path_factory.mktemp("sweep") / "repo"
-    shutil.copytree(REPO, dst, ignore=ignore)
+    shutil.copytree(REPO, dst, ignore=REPO_COPY_IGNORE)
     return dst
 
 

@@ -39,7 +39,8 @@ from coal.study.notebook import (
     reference_parameters,
 )
 from coal.study.precision import DIGITS, ZERO, rounded, stable_json
-from test_workflow import IGNORE, PY, REPO, TIMEOUT, _env, _planned_jobs, _snakemake
+from conftest import REPO_COPY_IGNORE
+from test_workflow import PY, REPO, TIMEOUT, _env, _planned_jobs, _snakemake
 
 #: The largest relative cross-machine difference measured in a committed number
 #: (OPENBLAS_CORETYPE Haswell/SkylakeX/Sandybridge/Prescott, the claims' evidence).
@@ -247,7 +248,7 @@ def _tree(root: Path) -> dict[str, str]:
 @pytest.mark.slow
 def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> None:
     root = tmp_path / "repo"
-    shutil.copytree(REPO, root, ignore=IGNORE)
+    shutil.copytree(REPO, root, ignore=REPO_COPY_IGNORE)
     for d in ("results", "figures"):  # the reference as committed (and built here)
         shutil.copytree(REPO / d, root / d, ignore=shutil.ignore_patterns("logs", "benchmarks"))
     before = _tree(root)

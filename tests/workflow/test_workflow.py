@@ -29,7 +29,7 @@ from coal.study.check import compare
 from coal.study.figures import snapshot_steps
 from coal.study.notebook import ParameterError, require_file, require_files, require_int
 from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
-from conftest import group_alive, run_child, spawn
+from conftest import REPO_COPY_IGNORE, group_alive, run_child, spawn
 
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
@@ -42,24 +42,13 @@ TIMEOUT = 1200
 SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
 SMALL_OUT = "experiments/small"
 SMALL_TARGETS = ["table1", "fig_states", "fig_coalitions"]
-IGNORE = shutil.ignore_patterns(
-    ".git",
-    ".venv",
-    ".snakemake",
-    "results",
-    "figures",
-    "__pycache__",
-    ".*_cache",
-    ".hypothesis",
-    "*.egg-info",
-)
 
 
 # ---------------------------------------------------------------- helpers
 
 
 def _copy_repo(dst: Path) -> Path:
-    shutil.copytree(REPO, dst, ignore=IGNORE)
+    shutil.copytree(REPO, dst, ignore=REPO_COPY_IGNORE)
     return dst
 
 
