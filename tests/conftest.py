@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import atexit
 import os
+import re
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Sequence
 from functools import cache
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -238,3 +241,58 @@ def run_child(
         raise
     end_group(proc.pid)
     return subprocess.CompletedProcess(list(argv), proc.returncode, out, err)
+
+
+# ---------------------------------------------------------------- the workflow in a copy
+# Shared by the workflow and sweep tests: every run happens in a copy of the repository,
+# with PYTHONPATH at the copy's src, so the copy's code is what runs.
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+JUPYTER = Path(sys.prefix) / "share" / "jupyter"
+TIMEOUT = 1200
+
+#: A short experiment: enough to exercise every rule, far from the paper's numbers,
+#: so these runs target everything except the reference check and the claims. It is
+#: not the reference, so it writes under SMALL_OUT (coal.study.experiment).
+SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
+SMALL_OUT = "experiments/small"
+
+
+def copy_repo(dst: Path) -> Path:
+    shutil.copytree(REPO, dst, ignore=REPO_COPY_IGNORE)
+    return dst
+
+
+def workflow_env(root: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SNAKEMAKE")}
+    env["PYTHONPATH"] = str(root / "src")
+    env["JUPYTER_PATH"] = str(JUPYTER)
+    return env
+
+
+def run_snakemake(root: Path, *args: str, check: bool = False) -> subprocess.CompletedProcess[str]:
+    proc = run_child(
+        [PY, "-m", "snakemake", *args],
+        cwd=root,
+        env=workflow_env(root),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    if check and proc.returncode != 0:
+        pytest.fail(
+            f"snakemake {' '.join(args)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+        )
+    return proc
+
+
+def planned_jobs(proc: subprocess.CompletedProcess[str]) -> dict[str, int]:
+    """Rule -> job count from the 'Job stats' table of a dry run."""
+    out = proc.stdout + proc.stderr
+    if "Nothing to be done" in out:
+        return {}
+    m = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\ntotal", out, re.S)
+    assert m, f"no job stats in:\n{out[-3000:]}"
+    return {rule: int(n) for rule, n in (line.split() for line in m.group(1).splitlines())}

@@ -249,3 +249,19 @@ def test_the_public_api_is_exported_from_coal() -> None:
 def test_simulate_given_a_dict_says_to_call_load_config() -> None:
     with pytest.raises(TypeError, match="load_config"):
         coal.simulate({"horizon": 12}, "cen")  # type: ignore[arg-type]
+
+
+TESTS = sorted(Path(__file__).resolve().parent.rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", TESTS, ids=lambda p: str(p.relative_to(p.parents[1])))
+def test_no_test_module_imports_another(path: Path) -> None:
+    # shared helpers live in conftest.py: a test that imports another test module only
+    # collects when that module's folder happens to be on sys.path
+    assert not {n for n in _imports(path) if n.split(".")[0].startswith("test_")}, path
+
+
+def test_the_test_import_check_sees_one(tmp_path: Path) -> None:
+    probe = tmp_path / "test_probe.py"
+    probe.write_text("def f():\n    from test_workflow import PY\n")
+    assert "test_workflow" in _imports(probe)

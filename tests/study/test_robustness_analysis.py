@@ -219,7 +219,10 @@ def test_closest_point_ignores_failed_runs() -> None:
     pts = P.Points.from_rows(rows)
     point, err = sets.closest_point(pts)  # type: ignore[misc]
     assert point == 1 and err == pytest.approx(0.02 / 1.4)
-    assert "The closest point (point 1) misses by 1.4 %." in sets.pinning_text([], 0, (point, err))
+    text = sets.pinning_text([], 0, (point, err))
+    assert text.startswith("No point reproduces") and "(point 1) is off by 1.4 % at most." in text
+    assert sets.pinning_text([], 1, (point, err)).startswith("Only one point reproduces")
+    assert sets.pinning_text([], 3, (point, err)).startswith("Only 3 points reproduce")
 
 
 # ---------------------------------------------------------------- pinning

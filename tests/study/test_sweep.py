@@ -36,7 +36,7 @@ from coal.study.robustness.points import (
 from coal.study.robustness.space import SpaceError, load_space
 from coal.study.robustness.sweep import Batch, parse_selection, run_points, run_sweep
 from coal.study.tables import load_references
-from conftest import REPO_COPY_IGNORE
+from conftest import PY, REPO_COPY_IGNORE, run_snakemake, workflow_env
 
 REPO = Path(__file__).resolve().parents[2]
 REFS = REPO / "references.yaml"
@@ -289,9 +289,7 @@ def smoke_repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _smoke(root: Path, *args: str) -> None:
-    from test_workflow import _snakemake
-
-    _snakemake(root, *args, "--", "results/robustness/smoke/points.csv", check=True)
+    run_snakemake(root, *args, "--", "results/robustness/smoke/points.csv", check=True)
 
 
 POINTS = "results/robustness/smoke/points.csv"
@@ -324,8 +322,6 @@ def test_points_csv_is_byte_identical_for_chunk_sizes_and_jobs(smoke_repo: Path)
 
 @pytest.mark.slow
 def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> None:
-    from test_workflow import PY, _env
-
     _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=3")
     reference = (smoke_repo / POINTS).read_bytes()
     for p in (smoke_repo / "results/robustness/smoke").iterdir():
@@ -337,7 +333,7 @@ def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> N
     proc = subprocess.Popen(
         [PY, "-m", "snakemake", "-j1", "--config", "sweep_chunk_size=2", "--", POINTS],
         cwd=smoke_repo,
-        env=_env(smoke_repo),
+        env=workflow_env(smoke_repo),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
@@ -353,9 +349,7 @@ def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> N
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=60)
     assert len(done) == 1 and not (smoke_repo / POINTS).exists()
-    from test_workflow import _snakemake
-
-    _snakemake(smoke_repo, "--unlock", check=True)
+    run_snakemake(smoke_repo, "--unlock", check=True)
     _smoke(smoke_repo, "-j2", "--config", "sweep_chunk_size=2")
     assert (smoke_repo / POINTS).read_bytes() == reference
     for name, mtime in done.items():  # finished chunks were not run again
@@ -365,17 +359,15 @@ def test_a_killed_sweep_reruns_only_its_unfinished_chunks(smoke_repo: Path) -> N
 
 @pytest.mark.slow
 def test_the_workflow_refuses_a_bad_space_before_any_job(smoke_repo: Path) -> None:
-    from test_workflow import _snakemake
-
     bad = smoke_repo / "config/sweep/bad.yaml"
     bad.write_text("method: grid\nsamples: 1\nparameters:\n  horizn: [10, 12]\n")
     try:
-        proc = _snakemake(smoke_repo, "-j1", "--", "results/robustness/bad/points.csv")
+        proc = run_snakemake(smoke_repo, "-j1", "--", "results/robustness/bad/points.csv")
         out = proc.stdout + proc.stderr
         assert proc.returncode != 0
         assert "parameters.horizn" in out and "allowed" in out
         assert not (smoke_repo / "results/robustness/bad").exists()
-        proc = _snakemake(smoke_repo, "-n", "--config", "sweep=nosuch")
+        proc = run_snakemake(smoke_repo, "-n", "--config", "sweep=nosuch")
         assert proc.returncode != 0 and "sweep = 'nosuch'" in proc.stdout + proc.stderr
     finally:
         bad.unlink()

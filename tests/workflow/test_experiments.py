@@ -39,8 +39,7 @@ from coal.study.notebook import (
     reference_parameters,
 )
 from coal.study.precision import DIGITS, ZERO, rounded, stable_json
-from conftest import REPO_COPY_IGNORE
-from test_workflow import PY, REPO, TIMEOUT, _env, _planned_jobs, _snakemake
+from conftest import PY, REPO, REPO_COPY_IGNORE, TIMEOUT, planned_jobs, run_snakemake, workflow_env
 
 #: The largest relative cross-machine difference measured in a committed number
 #: (OPENBLAS_CORETYPE Haswell/SkylakeX/Sandybridge/Prescott, the claims' evidence).
@@ -128,7 +127,7 @@ def test_reference_parameters_are_what_the_workflow_passes_the_reference_noteboo
     ],
 )
 def test_a_config_error_is_one_line_naming_the_key(override: str, message: str) -> None:
-    proc = _snakemake(REPO, "-n", "--config", override)
+    proc = run_snakemake(REPO, "-n", "--config", override)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0
     lines = [line for line in out.splitlines() if "invalid configuration" in line]
@@ -139,7 +138,7 @@ def test_a_config_error_is_one_line_naming_the_key(override: str, message: str) 
 
 
 def test_an_experiment_dry_run_plans_only_its_own_directory() -> None:
-    proc = _snakemake(REPO, "-n", "--config", "horizon=12")
+    proc = run_snakemake(REPO, "-n", "--config", "horizon=12")
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-3000:]
     name = config_hash({**reference_config(), "horizon": 12})
@@ -253,7 +252,7 @@ def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> No
         shutil.copytree(REPO / d, root / d, ignore=shutil.ignore_patterns("logs", "benchmarks"))
     before = _tree(root)
     small = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
-    proc = _snakemake(root, "-j2", *small, check=True)
+    proc = run_snakemake(root, "-j2", *small, check=True)
     assert _tree(root) == before
     out = root / "experiments/small"
     for artifact in (
@@ -281,11 +280,11 @@ def test_an_experiment_leaves_the_reference_byte_identical(tmp_path: Path) -> No
     assert "Configuration: experiment small" in executed and "| **steps** |" in executed
     # within the experiment a figure setting reruns no simulation; the notebooks show
     # the whole configuration, so they rerun with it
-    jobs = _planned_jobs(_snakemake(root, "-n", *small, "n_snapshots=4"))
+    jobs = planned_jobs(run_snakemake(root, "-n", *small, "n_snapshots=4"))
     assert {"fig_coalitions", "run_config", "all"} <= set(jobs)
     assert "sim" not in jobs and "seeds" not in jobs and "claims" not in jobs
     # strict: the same runs, and the check fails the run; the reference still untouched
-    proc = _snakemake(root, "-j2", *small, "strict=true")
+    proc = run_snakemake(root, "-j2", *small, "strict=true")
     assert proc.returncode != 0
     assert "out of tolerance" in proc.stdout + proc.stderr
     assert "**FAIL**" in (out / "results/check.md").read_text()
@@ -309,7 +308,7 @@ def test_a_fresh_clone_reproduces_the_committed_bytes(tmp_path: Path, coretype: 
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True, timeout=300)
     assert not (clone / "results/sim").exists()  # the runs are not committed: all rerun
-    env = _env(clone)
+    env = workflow_env(clone)
     if coretype is not None:
         env["OPENBLAS_CORETYPE"] = coretype
     proc = subprocess.run(

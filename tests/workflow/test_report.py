@@ -20,8 +20,17 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import run_child
-from test_workflow import PY, REPO, SMALL, SMALL_OUT, TIMEOUT, _copy_repo, _env, _snakemake
+from conftest import (
+    PY,
+    REPO,
+    SMALL,
+    SMALL_OUT,
+    TIMEOUT,
+    copy_repo,
+    run_child,
+    run_snakemake,
+    workflow_env,
+)
 
 CAPTIONS = REPO / "workflow/report"
 #: Every item of the page: path -> (category, caption file).
@@ -78,9 +87,9 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
 ) -> None:
     if shutil.which("make") is None:
         pytest.fail("make is not installed")
-    root = _copy_repo(tmp_path / "repo")
+    root = copy_repo(tmp_path / "repo")
     strict = [*SMALL, "strict=true"]
-    run = _snakemake(root, "-j2", *strict)
+    run = run_snakemake(root, "-j2", *strict)
     out_dir = root / SMALL_OUT
     # A 12-step run is far from Table I: the check fails, everything else is built.
     out = (run.stdout + run.stderr)[-4000:]
@@ -102,7 +111,7 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
             f"REPORT={SMALL_OUT}/report.html",
         ],
         cwd=root,
-        env=_env(root),
+        env=workflow_env(root),
         capture_output=True,
         text=True,
         timeout=TIMEOUT,

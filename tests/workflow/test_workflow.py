@@ -14,10 +14,8 @@ import hashlib
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,61 +27,23 @@ from coal.study.check import compare
 from coal.study.figures import snapshot_steps
 from coal.study.notebook import ParameterError, require_file, require_files, require_int
 from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
-from conftest import REPO_COPY_IGNORE, group_alive, run_child, spawn
+from conftest import (
+    PY,
+    REPO,
+    SMALL,
+    SMALL_OUT,
+    copy_repo,
+    group_alive,
+    planned_jobs,
+    run_snakemake,
+    spawn,
+    workflow_env,
+)
 
-REPO = Path(__file__).resolve().parents[2]
-PY = sys.executable
-JUPYTER = Path(sys.prefix) / "share" / "jupyter"
-TIMEOUT = 1200
-
-#: A short experiment: enough to exercise every rule, far from the paper's numbers,
-#: so these runs target everything except the reference check and the claims. It is
-#: not the reference, so it writes under SMALL_OUT (coal.study.experiment).
-SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
-SMALL_OUT = "experiments/small"
 SMALL_TARGETS = ["table1", "fig_states", "fig_coalitions"]
 
 
 # ---------------------------------------------------------------- helpers
-
-
-def _copy_repo(dst: Path) -> Path:
-    shutil.copytree(REPO, dst, ignore=REPO_COPY_IGNORE)
-    return dst
-
-
-def _env(root: Path) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("SNAKEMAKE")}
-    env["PYTHONPATH"] = str(root / "src")
-    env["JUPYTER_PATH"] = str(JUPYTER)
-    return env
-
-
-def _snakemake(root: Path, *args: str, check: bool = False) -> subprocess.CompletedProcess[str]:
-    proc = run_child(
-        [PY, "-m", "snakemake", *args],
-        cwd=root,
-        env=_env(root),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        timeout=TIMEOUT,
-    )
-    if check and proc.returncode != 0:
-        pytest.fail(
-            f"snakemake {' '.join(args)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-        )
-    return proc
-
-
-def _planned_jobs(proc: subprocess.CompletedProcess[str]) -> dict[str, int]:
-    """Rule -> job count from the 'Job stats' table of a dry run."""
-    out = proc.stdout + proc.stderr
-    if "Nothing to be done" in out:
-        return {}
-    m = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\ntotal", out, re.S)
-    assert m, f"no job stats in:\n{out[-3000:]}"
-    return {rule: int(n) for rule, n in (line.split() for line in m.group(1).splitlines())}
 
 
 def _digests(root: Path) -> dict[str, str]:
@@ -115,14 +75,14 @@ def _up_to_date_copy(dst: Path, *targets: str) -> Path:
     order), so that a dry run after an edit plans exactly what the edit reruns, without
     running anything.
     """
-    root = _copy_repo(dst)
-    dry = _snakemake(root, "-n", "-F", "--", *targets, check=True)
+    root = copy_repo(dst)
+    dry = run_snakemake(root, "-n", "-F", "--", *targets, check=True)
     outputs = re.findall(r"^\s*output: (.*)$", dry.stdout + dry.stderr, re.M)
     for path in (p.strip() for line in outputs for p in line.split(",")):
         (root / path).parent.mkdir(parents=True, exist_ok=True)
         (root / path).touch()
-    _snakemake(root, "--touch", "-j1", "--", *targets, check=True)
-    assert _planned_jobs(_snakemake(root, "-n", "--", *targets)) == {}
+    run_snakemake(root, "--touch", "-j1", "--", *targets, check=True)
+    assert planned_jobs(run_snakemake(root, "-n", "--", *targets)) == {}
     return root
 
 
@@ -132,14 +92,14 @@ def test_editing_a_claim_reruns_no_simulation(tmp_path: Path) -> None:
     root = _up_to_date_copy(tmp_path / "repo", "all")
     with (root / "src/coal/study/claims/costs.py").open("a") as fh:
         fh.write("# an edit\n")
-    assert _planned_jobs(_snakemake(root, "-n")) == {"claims": 1, "all": 1}
+    assert planned_jobs(run_snakemake(root, "-n")) == {"claims": 1, "all": 1}
     # a core module reruns every simulation; a study module every study rule, no simulation
-    _snakemake(root, "--touch", "-j1", check=True)
+    run_snakemake(root, "--touch", "-j1", check=True)
     (root / "src/coal/study/tables.py").touch()
-    assert _planned_jobs(_snakemake(root, "-n")) == {rule: 1 for rule in (*STUDY_RULES, "all")}
-    _snakemake(root, "--touch", "-j1", check=True)
+    assert planned_jobs(run_snakemake(root, "-n")) == {rule: 1 for rule in (*STUDY_RULES, "all")}
+    run_snakemake(root, "--touch", "-j1", check=True)
     (root / "src/coal/config/defaults.yaml").touch()
-    jobs = _planned_jobs(_snakemake(root, "-n"))
+    jobs = planned_jobs(run_snakemake(root, "-n"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4
 
 
@@ -150,7 +110,7 @@ def _interrupt(root: Path, sig: signal.Signals) -> None:
     proc = spawn(
         [PY, "-m", "snakemake", "-j2", *SMALL, "--", *SMALL_TARGETS],
         cwd=root,
-        env=_env(root),
+        env=workflow_env(root),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -290,7 +250,7 @@ def test_snapshot_steps_are_sorted_unique_and_in_range() -> None:
 
 
 def test_workflow_lint_is_clean_of_unaddressed_issues() -> None:
-    proc = _snakemake(REPO, "--lint")
+    proc = run_snakemake(REPO, "--lint")
     out = proc.stdout + proc.stderr
     # Addressed, not fixed: the environment is pinned by environment.lock for the
     # whole workflow, so no rule declares a conda/container environment.
@@ -307,8 +267,8 @@ def test_workflow_lint_is_clean_of_unaddressed_issues() -> None:
 
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
-    root = _copy_repo(tmp_path_factory.mktemp("full") / "repo")
-    _snakemake(root, "-j2", check=True)
+    root = copy_repo(tmp_path_factory.mktemp("full") / "repo")
+    run_snakemake(root, "-j2", check=True)
     yield root
 
 
@@ -343,7 +303,7 @@ def test_results_record_no_timestamps(full_run: Path) -> None:
 
 @pytest.mark.slow
 def test_second_dry_run_has_nothing_to_do(full_run: Path) -> None:
-    assert _planned_jobs(_snakemake(full_run, "-n")) == {}
+    assert planned_jobs(run_snakemake(full_run, "-n")) == {}
 
 
 @pytest.mark.slow
@@ -351,21 +311,23 @@ def test_touching_a_module_reruns_exactly_its_dependants(full_run: Path) -> None
     # the code inputs go by layer (common.smk's code()): a study module reruns the study's
     # rules and no simulation
     (full_run / "src/coal/study/figures.py").touch()
-    assert _planned_jobs(_snakemake(full_run, "-n")) == {rule: 1 for rule in (*STUDY_RULES, "all")}
+    assert planned_jobs(run_snakemake(full_run, "-n")) == {
+        rule: 1 for rule in (*STUDY_RULES, "all")
+    }
     # a claim reruns the claims only
     (full_run / "src/coal/study/claims/costs.py").touch()
-    assert _planned_jobs(_snakemake(full_run, "-n", "--", "claims")) == {"claims": 1}
+    assert planned_jobs(run_snakemake(full_run, "-n", "--", "claims")) == {"claims": 1}
     (full_run / "src/coal/mpc.py").touch()
-    jobs = _planned_jobs(_snakemake(full_run, "-n"))
+    jobs = planned_jobs(run_snakemake(full_run, "-n"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4
     assert {"table1", "check", "claims", "readme", "fig_states", "fig_coalitions"} <= set(jobs)
     # a changed parameter reruns the runs that use it, and what depends on them
-    _snakemake(full_run, "--touch", "-j1", check=True)  # mark everything up to date again
-    assert _planned_jobs(_snakemake(full_run, "-n")) == {}
+    run_snakemake(full_run, "--touch", "-j1", check=True)  # mark everything up to date again
+    assert planned_jobs(run_snakemake(full_run, "-n")) == {}
     # another value is an experiment: its own tree, built from scratch (and no readme)
-    jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "n_snapshots=4"))
+    jobs = planned_jobs(run_snakemake(full_run, "-n", "--config", "n_snapshots=4"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4 and "readme" not in jobs
-    jobs = _planned_jobs(_snakemake(full_run, "-n", "--config", "horizon=12"))
+    jobs = planned_jobs(run_snakemake(full_run, "-n", "--config", "horizon=12"))
     assert jobs["sim"] == 6 and jobs["seeds"] == 4
 
 
@@ -398,7 +360,7 @@ def test_perturbed_result_fails_the_check_naming_the_entry(
         ],
         capture_output=True,
         text=True,
-        env=_env(full_run),
+        env=workflow_env(full_run),
         timeout=120,
     )
     assert proc.returncode == 1
@@ -424,7 +386,7 @@ def test_perturbed_result_fails_the_check_naming_the_entry(
 def test_invalid_config_fails_before_any_job(full_run: Path, override: str, named: str) -> None:
     before = _digests(full_run)
     mtimes = {p: p.stat().st_mtime_ns for p in full_run.glob("results/sim/*.json")}
-    proc = _snakemake(full_run, "-j2", "--forcerun", "sim", "--config", override)
+    proc = run_snakemake(full_run, "-j2", "--forcerun", "sim", "--config", override)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0
     assert "invalid configuration" in out and named in out, out[-3000:]
@@ -442,8 +404,8 @@ def test_invalid_config_fails_before_any_job(full_run: Path, override: str, name
 @pytest.fixture(scope="module")
 def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """A clean small run with one job at a time: the reference for the others."""
-    root = _copy_repo(tmp_path_factory.mktemp("j1") / "repo")
-    _snakemake(root, "-j1", *SMALL, "--", *SMALL_TARGETS, check=True)
+    root = copy_repo(tmp_path_factory.mktemp("j1") / "repo")
+    run_snakemake(root, "-j1", *SMALL, "--", *SMALL_TARGETS, check=True)
     digests = _digests(root / SMALL_OUT)
     assert "results/table1.json" in digests and "figures/coalitions.png" in digests
     return digests
@@ -451,8 +413,8 @@ def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 
 @pytest.mark.slow
 def test_j1_and_j2_give_byte_identical_results(small_clean: dict[str, str], tmp_path: Path) -> None:
-    root = _copy_repo(tmp_path / "repo")
-    _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+    root = copy_repo(tmp_path / "repo")
+    run_snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
     assert _digests(root / SMALL_OUT) == small_clean
 
 
@@ -461,21 +423,21 @@ def test_j1_and_j2_give_byte_identical_results(small_clean: dict[str, str], tmp_
 def test_interrupted_run_then_rerun_equals_a_clean_run(
     small_clean: dict[str, str], tmp_path: Path, sig: signal.Signals
 ) -> None:
-    root = _copy_repo(tmp_path / "repo")
+    root = copy_repo(tmp_path / "repo")
     _interrupt(root, sig)
     if sig == signal.SIGKILL:
         # A hard kill leaves Snakemake's lock behind; the documented recovery.
-        _snakemake(root, "--unlock", check=True)
-    _snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+        run_snakemake(root, "--unlock", check=True)
+    run_snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
     assert _digests(root / SMALL_OUT) == small_clean
-    assert _planned_jobs(_snakemake(root, "-n", *SMALL, "--", *SMALL_TARGETS)) == {}
+    assert planned_jobs(run_snakemake(root, "-n", *SMALL, "--", *SMALL_TARGETS)) == {}
 
 
 @pytest.mark.slow
 def test_failing_notebook_keeps_its_executed_copy_and_no_artifact(
     small_clean: dict[str, str], tmp_path: Path
 ) -> None:
-    root = _copy_repo(tmp_path / "repo")
+    root = copy_repo(tmp_path / "repo")
     nb_path = root / "notebooks/fig_coalitions.ipynb"
     nb = json.loads(nb_path.read_text())
     nb["cells"].append(
@@ -489,7 +451,7 @@ def test_failing_notebook_keeps_its_executed_copy_and_no_artifact(
         }
     )
     nb_path.write_text(json.dumps(nb))
-    proc = _snakemake(root, "-j2", *SMALL, "--", "fig_coalitions")
+    proc = run_snakemake(root, "-j2", *SMALL, "--", "fig_coalitions")
     assert proc.returncode != 0
     executed = root / SMALL_OUT / "results/notebooks/fig_coalitions.ipynb"
     assert "deliberate failure after the figure was saved" in executed.read_text()
@@ -537,7 +499,7 @@ def test_notebook_parameter_of_the_wrong_type_fails_clearly(
         cmd += ["-p", name, value]
     cmd += args  # the later value wins
     proc = subprocess.run(
-        cmd, cwd=full_run, env=_env(full_run), capture_output=True, text=True, timeout=300
+        cmd, cwd=full_run, env=workflow_env(full_run), capture_output=True, text=True, timeout=300
     )
     assert proc.returncode != 0
     assert "ParameterError" in proc.stderr and message in proc.stderr, proc.stderr[-3000:]
@@ -561,7 +523,7 @@ def test_notebook_run_all_without_parameters_uses_the_reference(
     proc = subprocess.run(
         [PY, "-m", "papermill", f"{notebook}.ipynb", str(executed), "-k", "coal"],
         cwd=full_run / "notebooks",
-        env=_env(full_run),
+        env=workflow_env(full_run),
         capture_output=True,
         text=True,
         timeout=300,

@@ -290,9 +290,12 @@ def pinning_text(
         near = (
             ""
             if closest is None
-            else f" The closest point (point {closest[0]}) misses by {100 * closest[1]:.2g} %."
+            else f" The closest point (point {closest[0]}) is off by"
+            f" {100 * closest[1]:.2g} % at most."
         )
-        many = "No point reproduces" if n_set == 0 else f"Only {n_set} point(s) reproduce"
+        many = {0: "No point reproduces", 1: "Only one point reproduces"}.get(
+            n_set, f"Only {n_set} points reproduce"
+        )
         return (
             f"{many} Table I within {100 * tol:g} %: too few (fewer than "
             f"{MIN_SET_SIZE}) to tell which parameters Table I pins down.{near}"
