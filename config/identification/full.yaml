@@ -1,8 +1,9 @@
 # Full preset of the identification census (issue 17):
 #   snakemake -j2 identify --config preset=full
 #   snakemake --profile profiles/slurm identify --config preset=full
-# 104 stage-1 jobs (one plant each: T x Np), then 8 stage-2 jobs. Sized to about 15-20
-# CPU-hours (docs/guide/identification.md gives the measured cost and the projection).
+# 104 stage-1 jobs (one plant each: T x Np), then 8 stage-2 jobs. Stage 1 is about 10
+# CPU-hours; stage 2 costs what stage 1 finds near Table I, about 13 more if 1 % of the cells
+# are (docs/guide/identification.md gives the measured cost and the projection).
 #
 # Resolution inside BOUNDS (coal.study.identification.lattice): T every 10 steps from 20
 # to 60, then 80, 100, 150; Np 2-6 every step (below and at the grid's diameter), then
