@@ -301,7 +301,7 @@ def _sequential(
     return list(range(len(candidates)))
 
 
-#: Imbalance gaps that agree to this (state units) are ties, visited in link order. The
+#: The unit (of state) in which imbalance gaps are compared; equal ones go in link order. The
 #: grid's exact ties (two pairs each a quarter off) come out of the QPs a few 1e-12 apart,
 #: in an order that depends on the solver's path; 1e-6 is 1000 times the polish's KKT
 #: tolerance, and 4e-6 of a quarter, so no real imbalance is merged with another.
@@ -317,7 +317,8 @@ def _imbalance(
     """Largest difference of mean deviation from the set-point first.
 
     In a flow network the benefit of cooperating comes from moving water from a
-    full player to an empty one. Gaps equal to :data:`IMBALANCE_RESOLUTION` are ties.
+    full player to an empty one. Gaps are compared in units of
+    :data:`IMBALANCE_RESOLUTION`; equal ones go in link order.
     """
     if context.x is None:
         raise ValueError("imbalance pairing needs the state x")
