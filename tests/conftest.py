@@ -255,7 +255,7 @@ TIMEOUT = 1200
 #: A short experiment: enough to exercise every rule, far from the paper's numbers,
 #: so these runs target everything except the reference check and the claims. It is
 #: not the reference, so it writes under SMALL_OUT (coal.study.experiment).
-SMALL = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
+SMALL_RUN = ["--config", "steps=12", "pairing_seeds=[0, 1]", "experiment=small"]
 SMALL_OUT = "experiments/small"
 
 

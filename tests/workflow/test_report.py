@@ -23,8 +23,8 @@ import yaml
 from conftest import (
     PY,
     REPO,
-    SMALL,
     SMALL_OUT,
+    SMALL_RUN,
     TIMEOUT,
     copy_repo,
     run_child,
@@ -88,7 +88,7 @@ def test_report_holds_every_item_with_its_caption_even_when_the_check_fails(
     if shutil.which("make") is None:
         pytest.fail("make is not installed")
     root = copy_repo(tmp_path / "repo")
-    strict = [*SMALL, "strict=true"]
+    strict = [*SMALL_RUN, "strict=true"]
     run = run_snakemake(root, "-j2", *strict)
     out_dir = root / SMALL_OUT
     # A 12-step run is far from Table I: the check fails, everything else is built.

@@ -30,8 +30,8 @@ from coal.study.tables import MAX_TOLERANCE, inject_markdown, load_references
 from conftest import (
     PY,
     REPO,
-    SMALL,
     SMALL_OUT,
+    SMALL_RUN,
     copy_repo,
     group_alive,
     planned_jobs,
@@ -108,7 +108,7 @@ def _interrupt(root: Path, sig: signal.Signals) -> None:
     # spawn(): its own group, with SIGINT at its default even when this test run inherited
     # it ignored (started in the background), so that the signal is a real Ctrl-C.
     proc = spawn(
-        [PY, "-m", "snakemake", "-j2", *SMALL, "--", *SMALL_TARGETS],
+        [PY, "-m", "snakemake", "-j2", *SMALL_RUN, "--", *SMALL_TARGETS],
         cwd=root,
         env=workflow_env(root),
         stdout=subprocess.DEVNULL,
@@ -405,7 +405,7 @@ def test_invalid_config_fails_before_any_job(full_run: Path, override: str, name
 def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """A clean small run with one job at a time: the reference for the others."""
     root = copy_repo(tmp_path_factory.mktemp("j1") / "repo")
-    run_snakemake(root, "-j1", *SMALL, "--", *SMALL_TARGETS, check=True)
+    run_snakemake(root, "-j1", *SMALL_RUN, "--", *SMALL_TARGETS, check=True)
     digests = _digests(root / SMALL_OUT)
     assert "results/table1.json" in digests and "figures/coalitions.png" in digests
     return digests
@@ -414,7 +414,7 @@ def small_clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 @pytest.mark.slow
 def test_j1_and_j2_give_byte_identical_results(small_clean: dict[str, str], tmp_path: Path) -> None:
     root = copy_repo(tmp_path / "repo")
-    run_snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+    run_snakemake(root, "-j2", *SMALL_RUN, "--", *SMALL_TARGETS, check=True)
     assert _digests(root / SMALL_OUT) == small_clean
 
 
@@ -428,9 +428,9 @@ def test_interrupted_run_then_rerun_equals_a_clean_run(
     if sig == signal.SIGKILL:
         # A hard kill leaves Snakemake's lock behind; the documented recovery.
         run_snakemake(root, "--unlock", check=True)
-    run_snakemake(root, "-j2", *SMALL, "--", *SMALL_TARGETS, check=True)
+    run_snakemake(root, "-j2", *SMALL_RUN, "--", *SMALL_TARGETS, check=True)
     assert _digests(root / SMALL_OUT) == small_clean
-    assert planned_jobs(run_snakemake(root, "-n", *SMALL, "--", *SMALL_TARGETS)) == {}
+    assert planned_jobs(run_snakemake(root, "-n", *SMALL_RUN, "--", *SMALL_TARGETS)) == {}
 
 
 @pytest.mark.slow
@@ -451,7 +451,7 @@ def test_failing_notebook_keeps_its_executed_copy_and_no_artifact(
         }
     )
     nb_path.write_text(json.dumps(nb))
-    proc = run_snakemake(root, "-j2", *SMALL, "--", "fig_coalitions")
+    proc = run_snakemake(root, "-j2", *SMALL_RUN, "--", "fig_coalitions")
     assert proc.returncode != 0
     executed = root / SMALL_OUT / "results/notebooks/fig_coalitions.ipynb"
     assert "deliberate failure after the figure was saved" in executed.read_text()
