@@ -140,26 +140,30 @@ def sweep_points(space: Path) -> dict[str, int]:
 def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str, Any]:
     """CPU of evaluating one sweep point in-process, old route against new, imports excluded.
 
-    The old route is today's reference path (``qp_backend: cvxpy``, no active set); a
-    warm-up evaluation first pays every import, so only QP building and solving differ.
+    The old route is today's reference path (``qp_backend: cvxpy``, banks with
+    ``active_set=False``: Clarabel + polish for every player, no hot start); a warm-up
+    evaluation first pays every import, so only QP building and solving differ.
     """
-    import coal.mpc
+    from functools import partialmethod
+
+    from coal.bank import ControllerBank
     from coal.study.robustness.space import load_space
     from coal.study.robustness.sweep import Batch, evaluate_row
 
     space = load_space(space_path)
     config = space.configs()[index]
-    threshold = coal.mpc.active_set_max_flows
+    bank_init = ControllerBank.__init__
 
     def run(old: bool) -> float:
-        coal.mpc.active_set_max_flows = (lambda h: -1) if old else threshold  # type: ignore[assignment]
+        if old:
+            ControllerBank.__init__ = partialmethod(bank_init, active_set=False)  # type: ignore[assignment,method-assign]
         c = config.replace(qp_backend="cvxpy") if old else config
         try:
             t0 = time.process_time()
             evaluate_row(c, Batch(space.references, space.pairing_seeds))
             return time.process_time() - t0
         finally:
-            coal.mpc.active_set_max_flows = threshold
+            ControllerBank.__init__ = bank_init  # type: ignore[method-assign]
 
     run(True)  # imports (cvxpy, the study) paid once
     t_old, t_new = [], []

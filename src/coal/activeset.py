@@ -22,10 +22,12 @@ integrator chain, and the point with its multipliers is accepted only if it
 satisfies the KKT conditions of the full QP to :data:`~coal.polish.POLISH_TOL`
 (those of the polish's certificate, :func:`~coal.polish.kkt_violation`). On a
 working set the point, its multipliers, the slacks and the stationarity residual
-are all affine in ``x0``: their maps are built once per working set and cached, so
-a solve checks the signs of slacks and multipliers, and bounds the residuals that
-vanish identically on the set (:meth:`ActiveSetSolver._certify`). A start from a
-wrong working set costs iterations, never exactness.
+are all affine in ``x0``. The flows' map is built once per working set and cached;
+the first solve on a set checks the KKT conditions at its point directly, and from
+the second on a solve checks the signs of slacks and multipliers and bounds the
+residuals that vanish identically on the set, from maps built then
+(:meth:`ActiveSetSolver._certify`): most working sets of a closed loop are met once.
+A start from a wrong working set costs iterations, never exactness.
 
 Only QPs whose inequality rows are bounds on single flows condense this way
 (:func:`condensable`); others keep the interior-point path.
@@ -33,6 +35,7 @@ Only QPs whose inequality rows are bounds on single flows condense this way
 
 from __future__ import annotations
 
+import hashlib
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
@@ -41,7 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coal.polish import EXACT_TOL, POLISH_TOL
+from coal.polish import EXACT_TOL, POLISH_TOL, kkt_violation
 from coal.qp import QPData
 
 __all__ = [
@@ -118,6 +121,48 @@ def blocked_matmul(L: FloatArray, R: FloatArray, block: int = 64) -> FloatArray:
     return out
 
 
+#: Eliminations of the states (:func:`_eliminate`) kept per process, least recently used
+#: dropped first: players rebuilt for another weight or pump bound reuse theirs.
+ELIMINATIONS = 64
+_ELIMINATIONS: OrderedDict[bytes, tuple[Any, ...]] = OrderedDict()
+
+
+def _eliminate(
+    A: sp.csc_matrix, qp: QPData, n_eq: int, nx: int
+) -> tuple[_UnitTriangular, FloatArray, FloatArray, FloatArray]:
+    """Return the states as an affine function of ``x0`` and the flows (``g0, Gx, Su``).
+
+    ``x = g0 + Gx x0 - Su u``: the equality rows ``A_x x + A_u u = b0 + Bx x0`` solved
+    for the states (``A_x`` is the integrator chain, unit lower triangular). They do not
+    depend on the weights or the flows' bounds, so they are kept by a digest of the rows
+    (:data:`ELIMINATIONS`): the identification's anchors rebuild every player for each
+    weight they try, and the elimination was most of a small player's build (1.6 of 2.6
+    ms). The arrays are read-only, and a kept one is the same computation's result, so
+    no bit depends on the cache.
+    """
+    b_eq, B_eq = qp.b0[:n_eq], np.ascontiguousarray(qp.Bx[:n_eq])
+    h = hashlib.blake2b(digest_size=20)
+    for a in (A.indptr, A.indices, A.data, np.array([n_eq, nx, *A.shape]), b_eq, B_eq):
+        h.update(np.ascontiguousarray(a).tobytes())
+    key = h.digest()
+    hit = _ELIMINATIONS.get(key)
+    if hit is not None:
+        _ELIMINATIONS.move_to_end(key)
+        return hit
+    A_x, A_u = A[:n_eq, :nx].tocsc(), A[:n_eq, nx:].tocsc()
+    chain = _UnitTriangular(A_x)
+    Su = chain.solve(A_u.toarray())
+    g0 = chain.solve(b_eq)
+    Gx = chain.solve(B_eq)
+    for a in (Su, g0, Gx):
+        a.flags.writeable = False
+    out = (chain, Su, g0, Gx)
+    _ELIMINATIONS[key] = out
+    if len(_ELIMINATIONS) > ELIMINATIONS:
+        _ELIMINATIONS.popitem(last=False)
+    return out
+
+
 class _UnitTriangular:
     """Solves with the states' equality block ``A_x``.
 
@@ -183,8 +228,7 @@ class _SetMap:
     """The exact optimum on one working set, affine in ``x0``.
 
     The flows and the bound multipliers, stacked: ``[u; lam] = UL x0 + ul0``; on
-    first certified use also the rest of the KKT point
-    (:meth:`ActiveSetSolver._full_map`): the states ``x = Xx x0 + xc``, the bound
+    the second certified use also (:meth:`ActiveSetSolver._full_map`) the bound
     rows' coefficients where active (``y_in = lam[var] / coef_on``, ``inf``
     elsewhere so ``y_in = 0`` there), and bounds of the residuals that vanish
     identically on the set - stationarity ``P z + c + A'y`` and the equality rows
@@ -198,8 +242,7 @@ class _SetMap:
     sign: FloatArray  # +1 on a lower bound, -1 on an upper one, 0 on a free flow
     lo_free: FloatArray  # the free flows' lower limits (bound - tolerance), -inf elsewhere
     hi_free: FloatArray
-    Xx: FloatArray | None = None
-    xc: FloatArray | None = None
+    uses: int = 0  # certificates of points on this set so far (passed or not)
     coef_on: FloatArray | None = None
     stat: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of stationarity
     eq: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of the equality rows
@@ -253,23 +296,23 @@ class ActiveSetSolver:
         First column of the flows in ``z`` (the states are ``z[:u_col]``).
     cache_bytes
         Memory bound of the cache of working sets' exact maps (at least 2 are kept).
+    max_bytes
+        Memory bound of the whole solver: its arrays, DAQP's workspace (a copy of the
+        Hessian and its inverse Cholesky factor) and the cache, which gets what the
+        arrays leave (still at least 2 maps). ``None``: no bound beyond ``cache_bytes``.
 
     """
 
-    def __init__(self, qp: QPData, u_col: int, cache_bytes: int = 128 * 1024) -> None:
+    def __init__(
+        self, qp: QPData, u_col: int, cache_bytes: int = 128 * 1024, max_bytes: int | None = None
+    ) -> None:
         if not condensable(qp, u_col):
             raise ValueError("QP is not condensable: see coal.activeset.condensable")
         self.qp = qp
         n_eq, nx = qp.n_zero, u_col
         self.n_eq, self.nx, self.nu = n_eq, nx, qp.c.size - nx
         A = sp.csc_matrix(qp.A)
-        A_x, A_u = A[:n_eq, :nx].tocsc(), A[:n_eq, nx:].tocsc()
-        # x = g0 + Gx x0 - Su u: the equality rows A_x x + A_u u = b0 + Bx x0 solved for
-        # the states. A_x is the integrator chain, unit lower triangular.
-        chain = _UnitTriangular(A_x)
-        Su = chain.solve(A_u.toarray())
-        g0 = chain.solve(qp.b0[:n_eq])
-        Gx = chain.solve(np.ascontiguousarray(qp.Bx[:n_eq]))
+        chain, Su, g0, Gx = _eliminate(A, qp, n_eq, nx)
         self.p_diag = sp.csr_matrix(qp.P).diagonal()
         d_x, d_u = self.p_diag[:nx], self.p_diag[nx:]
         c_x, c_u = qp.c[:nx], qp.c[nx:]
@@ -298,11 +341,6 @@ class ActiveSetSolver:
         self._c_max = float(np.abs(qp.c).max(initial=0.0))  # the certificate's scale
         # The exact maps of recently met working sets (a player in closed loop meets
         # the same ones again): key -> _SetMap, or None if singular.
-        rows, n_x0 = qp.b0.size, qp.Bx.shape[1]
-        entry_bytes = (
-            2 * self.F.nbytes + 5 * self.f0.nbytes + 8 * nx * (n_x0 + 1) + 8 * (rows - n_eq)
-        )
-        self.cache_size = max(2, cache_bytes // entry_bytes)
         self._sets: OrderedDict[bytes, _SetMap | None] = OrderedDict()
         # What a working set's full map needs (:meth:`_full_map`, once per set): dense
         # when small (numpy products beat scipy.sparse ones).
@@ -310,8 +348,24 @@ class ActiveSetSolver:
         self._chain = chain
         self._A: Any = A.toarray() if self.dense else A.tocsr()
         self._AT: Any = A.T.toarray() if self.dense else A.T.tocsr()
-        self._A_u: Any = A_u.toarray() if self.dense else A_u.tocsr()
-        self._g0, self._Gx = g0, Gx
+        # The states of a point, x = g0 + Gx x0 - Su u: a function of x0 and u alone.
+        self._g0, self._Gx, self._Su = g0, Gx, np.ascontiguousarray(Su)
+        if max_bytes is not None:
+            cache_bytes = min(cache_bytes, max_bytes - self.array_bytes())
+        entry_bytes = 2 * self.F.nbytes + 5 * self.f0.nbytes + 8 * (qp.b0.size - n_eq)
+        self.cache_size = max(2, cache_bytes // entry_bytes)
+
+    def array_bytes(self) -> int:
+        """Bytes of the solver's arrays and of DAQP's workspace, the map cache aside.
+
+        The QP data are the compiled player's, counted apart; the sparse maps of the
+        certificate (the chain's powers, ``A``) are a few kilobytes.
+        """
+        dense = [self._H, self.F, self.f0, self._Su, self._Gx, self._g0, self.p_diag]
+        if self.dense:
+            dense += [self._A, self._AT]
+        # DAQP keeps a copy of H and the inverse of its Cholesky factor (n x n each).
+        return int(sum(a.nbytes for a in dense)) + 2 * self._H.nbytes
 
     def _box(self, b: FloatArray) -> tuple[FloatArray, FloatArray]:
         bd = self.bounds
@@ -389,22 +443,29 @@ class ActiveSetSolver:
             return hit
         H, F, f0 = self._H, self.F, self.f0
         fixed = at_lo | at_hi
-        free = ~fixed
-        Ux = np.zeros_like(F)
+        free, on = np.flatnonzero(~fixed), np.flatnonzero(fixed)
         u0 = np.where(at_lo, self.lo, np.where(at_hi, self.hi, 0.0))
+        Ux, Lx, l0 = np.zeros_like(F), np.zeros_like(F), np.zeros_like(f0)
         entry: _SetMap | None
         try:
-            if free.any():
-                rhs = np.column_stack([F[free], f0[free] + H[np.ix_(free, fixed)] @ u0[fixed]])
-                sol = -np.linalg.solve(H[np.ix_(free, free)], rhs)
+            # Only the bound flows' columns of H meet u0; H is symmetric, so its free
+            # columns give both H_FF and H_WF.
+            Hu0 = H @ u0
+            if free.size:
+                H_F = H[:, free]
+                rhs = np.column_stack([F[free], f0[free] + Hu0[free]])
+                sol = -np.linalg.solve(H_F[free], rhs)
                 Ux[free], u0[free] = sol[:, :-1], sol[:, -1]
-            Lx = np.where(fixed[:, None], -(H @ Ux + F), 0.0)
-            l0 = np.where(fixed, -(H @ u0 + f0), 0.0)
+                H_WF = H_F[on]
+                Lx[on] = -(H_WF @ sol[:, :-1] + F[on])
+                l0[on] = -(H_WF @ sol[:, -1] + Hu0[on] + f0[on])
+            else:
+                Lx[on], l0[on] = -F[on], -(Hu0[on] + f0[on])
             entry = _SetMap(
                 np.vstack([Ux, Lx]), np.concatenate([u0, l0]), at_lo.copy(), at_hi.copy(),
                 sign=at_lo.astype(float) - at_hi.astype(float),
-                lo_free=np.where(free, self._lo_p, -np.inf),
-                hi_free=np.where(free, self._hi_p, np.inf),
+                lo_free=np.where(fixed, -np.inf, self._lo_p),
+                hi_free=np.where(fixed, np.inf, self._hi_p),
             )  # fmt: skip
         except np.linalg.LinAlgError:
             entry = None
@@ -486,8 +547,6 @@ class ActiveSetSolver:
         if exact is None:
             return None
         ul, maps = exact
-        if maps.Xx is None:
-            self._full_map(maps)
         z, margin = self._certify(maps, x0, b, ul)
         if margin > POLISH_TOL:
             return None
@@ -495,15 +554,14 @@ class ActiveSetSolver:
         return z, iters
 
     def _full_map(self, maps: _SetMap) -> None:
-        """Fill in the states' map and the residual bounds of a working set.
+        """Fill in the residual bounds of a working set (on its second certified use).
 
         The states follow from the integrator chain (``x = g0 + Gx x0 - Su u``), the
         bound rows' multipliers from ``lam``, the equality rows' from the states'
         stationarity; the slacks and the stationarity residual are the same affine
         compositions, zero up to rounding for every ``x0``: their maps ``R x0 + r``
-        are bounded once by ``max_i sum_j |R_ij| * max|x0| + max|r|``. Built once per
-        working set from its exact maps alone, so a point's bits never depend on the
-        cache's history.
+        are bounded once by ``max_i sum_j |R_ij| * max|x0| + max|r|``. They bound the
+        certificate only: a point's bits never depend on whether they were built.
         """
         qp, n_eq, nx = self.qp, self.n_eq, self.nx
         U = np.column_stack([maps.Ux, maps.u0])  # [Ux, u0]: x0 -> u, affine (last column)
@@ -511,7 +569,7 @@ class ActiveSetSolver:
         one = np.zeros(U.shape[1])
         one[-1] = 1.0
         G = np.column_stack([self._Gx, self._g0])
-        X = G - self._chain.solve(np.asarray(self._A_u @ U))
+        X = G - self._Su @ U  # the states as the returned point computes them
         Z = np.vstack([X, U])
         # The conic multipliers: y_i >= 0 of row i (coef u_j + s_i = b_i), from lam_j.
         bd = self.bounds
@@ -523,7 +581,6 @@ class ActiveSetSolver:
         Bb = np.column_stack([qp.Bx, qp.b0])
         S = Bb - np.asarray(self._A @ Z)
         R = self.p_diag[:, None] * Z + np.outer(qp.c, one) + np.asarray(self._AT @ Y)
-        maps.Xx, maps.xc = np.ascontiguousarray(X[:, :-1]), np.ascontiguousarray(X[:, -1])
         maps.coef_on = np.where(on, bd.coef, np.inf)
         maps.stat, maps.eq = _bound(R), _bound(S[:n_eq])
 
@@ -532,19 +589,28 @@ class ActiveSetSolver:
     ) -> tuple[FloatArray, float]:
         """Return the point ``z`` on a working set at ``x0`` and its KKT violation.
 
-        ``ul`` is ``[u; lam]`` on the set at ``x0``. The conditions and scales of
-        :func:`~coal.polish.kkt_violation`: primal and dual feasibility and
-        complementarity of the bound rows from ``u`` and ``lam`` (cheap sign checks),
-        stationarity and the equality rows from the residual bounds of the set
-        (:meth:`_full_map`), which hold for every ``x0``. The scales are at least 1,
-        so the unscaled violations bound the scaled ones: where that bound is within
-        :data:`~coal.polish.POLISH_TOL` (it usually is) it is returned as the margin,
-        and the scales are computed only otherwise.
+        ``ul`` is ``[u; lam]`` on the set at ``x0``; the states follow from the chain,
+        so ``z`` is a function of ``x0`` and ``u`` alone. The first use of a set
+        evaluates :func:`~coal.polish.kkt_violation` at the point (:meth:`_kkt_at`);
+        from the second on, its conditions and scales are checked from the set's
+        maps: primal and dual feasibility and complementarity of the bound rows from
+        ``u`` and ``lam`` (cheap sign checks), stationarity and the equality rows from
+        the residual bounds of the set (:meth:`_full_map`), which hold for every
+        ``x0``. The scales are at least 1, so the unscaled violations bound the scaled
+        ones: where that bound is within :data:`~coal.polish.POLISH_TOL` (it usually
+        is) it is returned as the margin, and the scales are computed only otherwise;
+        where the scaled bound fails too, the direct check decides. A point is thus
+        accepted exactly when the direct check passes, on any use of its set.
         """
-        assert maps.Xx is not None and maps.xc is not None and maps.coef_on is not None
         nu, bd = self.nu, self.bounds
         u = ul[:nu]
-        z = np.concatenate([maps.Xx @ x0 + maps.xc, u])
+        z = np.concatenate([self._g0 + self._Gx @ x0 - self._Su @ u, u])
+        maps.uses += 1
+        if maps.coef_on is None:
+            if maps.uses == 1:
+                return z, self._kkt_at(maps, z, ul, b)
+            self._full_map(maps)
+        assert maps.coef_on is not None
         s_in = self._b_in - bd.coef * u[bd.var]
         y_in = ul[nu:][bd.var] / maps.coef_on
         x_max = float(_max(np.abs(x0), initial=0.0))
@@ -558,7 +624,26 @@ class ActiveSetSolver:
             return z, bound
         scale_c = 1.0 + max(float(_max(np.abs(self.p_diag * z))), self._c_max)
         scale_b = 1.0 + float(_max(np.abs(b), initial=0.0))
-        return z, max(
+        scaled = max(
             stat / scale_c, eq / scale_b, primal / scale_b, dual / scale_c,
             comp / (scale_b * scale_c),
         )  # fmt: skip
+        if scaled <= POLISH_TOL:
+            return z, scaled
+        # The bounds hold for every x0 and may be loose at this one: the verdict is the
+        # direct check's, as on a set's first use, so it never depends on the set's history.
+        return z, self._kkt_at(maps, z, ul, b)
+
+    def _kkt_at(self, maps: _SetMap, z: FloatArray, ul: FloatArray, b: FloatArray) -> float:
+        """:func:`~coal.polish.kkt_violation` at the point ``z`` of a working set.
+
+        The bound rows' multipliers come from ``lam`` where the set holds them, the
+        equality rows' from the states' stationarity (as in :meth:`_full_map`).
+        """
+        qp, n_eq, nx, bd = self.qp, self.n_eq, self.nx, self.bounds
+        on = np.where(bd.upper, maps.at_hi[bd.var], maps.at_lo[bd.var])
+        y = np.zeros(qp.b0.size)
+        y[n_eq:][on] = ul[self.nu :][bd.var[on]] / bd.coef[on]
+        grad_x = self.p_diag[:nx] * z[:nx] + qp.c[:nx]
+        y[:n_eq] = -self._chain.solve(grad_x, trans=True)
+        return kkt_violation(qp, z, y, b, Pz=self.p_diag * z, A=self._A, AT=self._AT)

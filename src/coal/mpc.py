@@ -15,10 +15,16 @@ within :data:`ACTIVE_SET_MAX_FLOWS` is solved by a dual active-set method
 hot-started from its own previous working set (:mod:`coal.activeset`); the
 others, and any solve the active-set path cannot certify, go to a persistent
 Clarabel solver whose right-hand side ``b`` is updated in place. Either way the
-plan is the exact solution on its active set (:mod:`coal.polish`). Players
-whose QPs are identical (same ``A_p``, ``B_p``, bounds and weights, e.g. two
-interior nodes of the grid) may share one compiled QP through a ``shared``
-cache: the second one then never builds it.
+plan is the exact solution on its active set (:mod:`coal.polish`). A player on
+the Clarabel path is hot-started too: the polish's active-set iterations are first
+run from the working set of the player's last polished solve, and if they reach a
+certified point (the QP is strictly convex, so it is the optimum) Clarabel is not
+called; in closed loop they usually do, on one to three working sets. The point
+lies on the optimum's canonical working set
+(:meth:`coal.polish.ActiveSetPolisher.iterate`), so it does not depend on where the
+iterations started. Players whose QPs are identical (same ``A_p``, ``B_p``,
+bounds and weights, e.g. two interior nodes of the grid) may share one compiled
+QP through a ``shared`` cache: the second one then never builds it.
 """
 
 from __future__ import annotations
@@ -82,7 +88,13 @@ ACTIVE_SET_MAX_FLOWS = {8: 176, 14: 240, 20: 240}
 #: condensed Hessian and DAQP's workspace (its copy, the inverse Cholesky factor)
 #: cost about ``3 * 8 * n^2`` bytes for ``n`` flow variables, plus the cache of
 #: working-set maps (``coal.activeset``, 128 KiB): that caps ``n`` at
-#: :data:`MEMORY_MAX_FLOWS`, below the speed crossover at Np = 14 and 20.
+#: :data:`MEMORY_MAX_FLOWS`, below the speed crossover at Np = 14 and 20. The other
+#: arrays (the states' map from the flows, ``states x n``) come out of the cache's
+#: share (``ActiveSetSolver(max_bytes=...)``), so the active-set solver stays within the
+#: bound. A player on the Clarabel route holds instead its polisher (at most 512 KiB of
+#: factors, about 0.7 MB of memory, plus a copy of the KKT matrix); the QP data come on
+#: top (tens of KB on the 4 x 4 grid), and so do the live Clarabel solvers
+#: (:data:`CLARABEL_SOLVERS`).
 MAX_PLAYER_BYTES = 1024 * 1024
 MEMORY_MAX_FLOWS = int(((MAX_PLAYER_BYTES - 128 * 1024 - 64 * 1024) / 24) ** 0.5)
 
@@ -140,8 +152,9 @@ def clarabel_settings(overrides: Mapping[str, Any] | None = None) -> clarabel.De
 
 
 #: Live Clarabel solvers per process (see :attr:`CompiledQP.solver`): 4 x 3-5 MB. Measured
-#: on the laptop sweep's first chunk (10 points): 32 live solvers and 512 KiB polish caches
-#: peaked at 913 MB, 4 and 64 KiB (with a bank of 64 players) at 469 MB, CPU within 4 %.
+#: on the laptop sweep's first chunk (10 points), before issue 16's bounded bank: 32 live
+#: solvers peaked at 913 MB, 4 at 469 MB, CPU within 4 %. (With the bank of 64 players, the
+#: polish's 512 KiB caches and no reference cycles, the chunk now peaks at about 320 MiB.)
 CLARABEL_SOLVERS = 4
 _LIVE_SOLVERS: OrderedDict[int, CompiledQP] = OrderedDict()
 
@@ -273,8 +286,11 @@ class PlayerMPC:
         ``'direct'`` builds the QP data with numpy (:func:`coal.qp.build_qp`);
         ``'cvxpy'`` compiles the reference cvxpy formulation. Same data either way.
     active_set
-        Solve by the hot-started active-set method where it applies (see module
-        docstring); ``False``: always Clarabel (the reference path). Requires ``polish``.
+        Solve by the hot-started active-set method where it applies, and hot-start
+        the polish of the Clarabel route from the last working set (see module
+        docstring; a hot-started solve never calls Clarabel, so ``solver_settings``
+        do not reach it); ``False``: always Clarabel, polished from its own point
+        (the reference path). Requires ``polish``.
 
     Attributes
     ----------
@@ -341,6 +357,8 @@ class PlayerMPC:
         # This player's DAQP workspace (built on first solve): it keeps the player's
         # last working set, the hot start of its next active-set solve.
         self._daqp: Any = None
+        # The working set of its last polished solve: the hot start on the Clarabel path.
+        self._last_active: NDArray[np.bool_] | None = None
 
     @cached_property
     def structure_key(self) -> Hashable:
@@ -405,7 +423,7 @@ class PlayerMPC:
             and qp.c.size - u_col <= active_set_max_flows(self.horizon)
             and condensable(qp, u_col)
         ):
-            activeset = ActiveSetSolver(qp, u_col)
+            activeset = ActiveSetSolver(qp, u_col, max_bytes=MAX_PLAYER_BYTES)
         return CompiledQP(qp, x_col, u_col, self.solver_settings, self.polish, activeset)
 
     # -- solving -------------------------------------------------------------------------------
@@ -430,6 +448,19 @@ class PlayerMPC:
                 self.n_solves += 1
                 return self._unpack(out[0], out[1], True)
             self._daqp = None  # not certified: a fresh workspace (cold start) next time
+        polisher = compiled.polisher
+        if (
+            self.active_set
+            and polisher is not None
+            and polisher.unique
+            and self._last_active is not None
+        ):
+            # Certified from the last working set: the optimum, without an interior point.
+            hot = polisher.iterate(b, self._last_active, canonical_only=True)
+            if hot is not None:
+                self.n_solves += 1
+                z, self._last_active = hot
+                return self._unpack(z, 0, True)
         compiled.solver.update(b=b)
         sol = compiled.solver.solve()
         self.n_solves += 1
@@ -438,12 +469,12 @@ class PlayerMPC:
             raise SolverError(self.nodes, status)
         z = np.asarray(sol.x, dtype=float)
         polished = False
-        if compiled.polisher is not None:
-            zp = compiled.polisher.polish(b, np.asarray(sol.s), np.asarray(sol.z))
-            if zp is None:
+        if polisher is not None:
+            exact = polisher.iterate(b, polisher.guess(np.asarray(sol.s), np.asarray(sol.z)))
+            if exact is None:
                 self.n_polish_rejected += 1
             else:
-                z, polished = zp, True
+                (z, self._last_active), polished = exact, True
         return self._unpack(z, int(sol.iterations), polished)
 
     def solve_cvxpy(self, x0: FloatArray) -> MPCSolution:

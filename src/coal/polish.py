@@ -121,13 +121,15 @@ class _WorkingSet:
     """
 
     def __init__(self, pol: ActiveSetPolisher, active: NDArray[np.bool_]) -> None:
-        self.pol = pol
+        # No reference back to ``pol``: a cycle would keep an evicted player's factors
+        # alive until the cyclic garbage collector runs (measured: a sweep chunk's peak
+        # RSS doubled). The polisher is passed to each call instead.
         n, n_eq, rows = pol.n, pol.n_eq, pol.rows
         work = np.concatenate([np.arange(n_eq), n_eq + np.flatnonzero(active)])
         single = pol.single[work]
         self.fix_rows = work[single]
         self.fixed = pol.single_col[self.fix_rows]
-        if np.unique(self.fixed).size != self.fixed.size:
+        if np.bincount(self.fixed, minlength=1).max(initial=0) > 1:
             raise _Degenerate("two working rows fix one variable")
         self.fix_coef = pol.single_coef[self.fix_rows]
         self.general = work[~single]
@@ -135,23 +137,9 @@ class _WorkingSet:
         is_free[self.fixed] = False
         self.free = np.flatnonzero(is_free)
         nF, nG = self.free.size, self.general.size
-        # The reduced KKT matrix, picked out of the coordinates of P and A.
-        var = np.full(n, -1, dtype=np.int64)
-        var[self.free] = np.arange(nF)
-        row = np.full(rows, -1, dtype=np.int64)
-        row[self.general] = nF + np.arange(nG)
-        pr, pc = var[pol.P_row], var[pol.P_col]
-        kp = (pr >= 0) & (pc >= 0)
-        ar, ac = row[pol.A_row], var[pol.A_col]
-        ka = (ar >= 0) & (ac >= 0)
-        ar, ac, ad = ar[ka], ac[ka], pol.A_val[ka]
-        K = sp.coo_matrix(
-            (
-                np.concatenate([pol.P_val[kp], ad, ad]),
-                (np.concatenate([pr[kp], ar, ac]), np.concatenate([pc[kp], ac, ar])),
-            ),
-            shape=(nF + nG,) * 2,
-        )
+        # The reduced KKT matrix: the principal submatrix of the full one on the free
+        # variables and the other working rows.
+        K = pol.kkt_block(np.concatenate([self.free, n + self.general]))
         self.M: FloatArray | None = None
         self.nbytes = 0  # what the cache holds for this working set
         self.verified = False
@@ -172,7 +160,7 @@ class _WorkingSet:
             self.nbytes = Kinv.nbytes
             # Decided by size alone, so a working set always gives the same bits.
             if max(n, rows) <= OPERATOR_SIZE:
-                self._operator(Kinv)
+                self._operator(pol, Kinv)
         else:
             try:
                 # K is symmetric: a minimum-degree ordering of K' + K, not SuperLU's default
@@ -184,9 +172,9 @@ class _WorkingSet:
             self.solve = lu.solve
             self.nbytes = 12 * int(lu.nnz) + 16 * K.shape[0]  # factors' values and indices
 
-    def _operator(self, Kinv: FloatArray) -> None:
+    def _operator(self, pol: ActiveSetPolisher, Kinv: FloatArray) -> None:
         """Store ``[z; y] = M b + m0``, the same computation as :meth:`__call__`, unrolled."""
-        pol, nF, n, rows = self.pol, self.free.size, self.pol.n, self.pol.rows
+        nF, n, rows = self.free.size, pol.n, pol.rows
         P, AT, c = _dense(pol.P), _dense(pol.AT), pol.qp.c
         Dz = np.zeros((n, rows))  # z_X = Dz b
         Dz[self.fixed, self.fix_rows] = 1.0 / self.fix_coef
@@ -204,9 +192,10 @@ class _WorkingSet:
         self.M, self.m0 = np.vstack([Z, Y]), np.concatenate([z0, y0])
         self.nbytes += self.M.nbytes + self.m0.nbytes
 
-    def __call__(self, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def __call__(
+        self, pol: ActiveSetPolisher, b: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Primal point, multipliers of every row and slacks ``b - A z``."""
-        pol = self.pol
         if self.M is not None:
             zy = self.M @ b + self.m0
             z, y = zy[: pol.n], zy[pol.n :]
@@ -225,7 +214,9 @@ class _WorkingSet:
         y[self.fix_rows] = -grad / self.fix_coef
         return z, y, b - pol.A @ z
 
-    def accurate(self, z: FloatArray, y: FloatArray, slack: FloatArray) -> bool:
+    def accurate(
+        self, pol: ActiveSetPolisher, z: FloatArray, y: FloatArray, slack: FloatArray
+    ) -> bool:
         """Whether ``(z, y)`` meets stationarity and the working equalities to :data:`POLISH_TOL`.
 
         A densely inverted working set was verified when it was built; a point from
@@ -233,7 +224,6 @@ class _WorkingSet:
         """
         if self.verified:
             return True
-        pol = self.pol
         Pz = pol.times_P(z)
         stat = float(np.abs(Pz + pol.qp.c + pol.AT @ y).max(initial=0.0))
         scale = max(1.0 + float(np.abs(Pz).max(initial=0.0)), 1.0 / pol.inv_c)
@@ -262,7 +252,10 @@ class ActiveSetPolisher:
     ``cache_size`` working sets and ``cache_bytes`` of factors; a working set whose
     factors alone exceed ``cache_bytes`` is used for its polish and not kept: a large
     player's sparse factors cost up to a megabyte each, and a sweep keeps dozens of
-    players (issue 16). What the cache holds never changes a bit of a point.
+    players (issue 16). The default of 512 KiB keeps 3-6 working sets of the 4 x 4
+    grid's large players (80-140 KiB each, 420-680 variables): at 64 KiB it kept none,
+    and a sequential-pairing sweep point paid 2.4x the CPU. What the cache holds
+    never changes a bit of a point.
 
     Attributes
     ----------
@@ -272,7 +265,7 @@ class ActiveSetPolisher:
     """
 
     def __init__(
-        self, qp: QPData, max_iter: int = 8, cache_size: int = 64, cache_bytes: int = 64 * 1024
+        self, qp: QPData, max_iter: int = 8, cache_size: int = 64, cache_bytes: int = 512 * 1024
     ) -> None:
         self.qp, self.max_iter, self.cache_size = qp, max_iter, cache_size
         self.cache_bytes, self._bytes = cache_bytes, 0
@@ -285,11 +278,18 @@ class ActiveSetPolisher:
         # The MPC's Hessian is diagonal: then P z is one elementwise product.
         diagonal = bool(np.all(P.row == P.col))
         self._P_diag = P.tocsr().diagonal() if diagonal else None
+        #: Whether the optimum is unique whatever the working set it is found from
+        #: (``P`` diagonal and positive: strictly convex), so that iterations from any
+        #: guess (:meth:`iterate`) give the interior point's optimum.
+        self.unique = self._P_diag is not None and bool(np.all(self._P_diag > 0))
         self.A: Matrix = A.toarray() if self.dense else A
         self.AT: Matrix = A.T.toarray() if self.dense else A.T.tocsr()
-        Ac = A.tocoo()
-        self.P_row, self.P_col, self.P_val = P.row, P.col, P.data
-        self.A_row, self.A_col, self.A_val = Ac.row, Ac.col, Ac.data
+        # The full KKT matrix [[P, A'], [A, 0]], canonical CSC: each working set's
+        # reduced system is a principal submatrix of it (:meth:`kkt_block`).
+        K = sp.bmat([[P, A.T], [A, None]], format="csc")
+        K.sort_indices()
+        self._K_ptr, self._K_row, self._K_val = K.indptr.astype(np.int64), K.indices, K.data
+        self._K_pos = np.full(K.shape[0], -1, dtype=np.int64)
         # Single-entry rows: their variable and coefficient (a bound, or x(0) = x0).
         self.single = np.diff(A.indptr) == 1
         self.single_col = np.full(self.rows, -1, dtype=np.int64)
@@ -304,17 +304,47 @@ class ActiveSetPolisher:
     def polish(self, b: FloatArray, s: FloatArray, y: FloatArray) -> FloatArray | None:
         """Return the polished primal point, or ``None`` if no consistent active set was found.
 
-        The iterations run until the working set is consistent to rounding
-        (:data:`EXACT_TOL`), which pins down the unique optimum whatever the
-        interior-point guess was. If they stop short of that (a cycle, or
-        ``max_iter``), the least violating point is kept. It is returned only if
-        it satisfies the KKT conditions to :data:`POLISH_TOL`: the signs are
-        checked here, stationarity and the working equalities by the working set.
+        The iterations (:meth:`iterate`) start from the rows that the interior-point
+        pair ``(s, y)`` identifies as active (:meth:`guess`).
+        """
+        out = self.iterate(b, self.guess(s, y))
+        return None if out is None else out[0]
+
+    def guess(self, s: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
+        """Return the inequality rows that ``(s, y)`` identifies as active (``y_i > s_i``)."""
+        n_eq = self.n_eq
+        return np.asarray(y[n_eq:] > s[n_eq:])
+
+    def iterate(
+        self, b: FloatArray, active: NDArray[np.bool_], *, canonical_only: bool = False
+    ) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+        """Active-set iterations from the guess ``active`` (one flag per inequality row).
+
+        They run until the working set is consistent to rounding
+        (:data:`EXACT_TOL`), which pins down the unique optimum whatever the guess
+        was. If they stop short of that (a cycle, or ``max_iter``), the least
+        violating point is kept. It is accepted only if it satisfies the KKT
+        conditions to :data:`POLISH_TOL`: the signs are checked here, stationarity
+        and the working equalities by the working set.
+
+        The point returned lies on the *canonical* working set, every row at its
+        bound at the accepted point (slack within :data:`EXACT_TOL`, relative): rows
+        with zero slack and zero multiplier (a node at its set-point) are consistent
+        in or out of a set, so the set the iterations stop at depends on the guess,
+        and with it the point's last bits; the canonical set depends on the optimum
+        alone. If the canonical set fails the checks, the point found is returned
+        instead (``None`` with ``canonical_only``: the caller then has a guess that
+        is a function of ``b``, the interior point's).
+
+        Returns
+        -------
+        tuple or None
+            The point and the working set it lies on, or ``None``.
+
         """
         n_eq = self.n_eq
         if self.rows == n_eq:  # no inequality: nothing for the interior point to leave undecided
             return None
-        active = y[n_eq:] > s[n_eq:]
         key = active.tobytes()
         inv_b = 1.0 / (1.0 + float(np.abs(b).max()))
         best, best_sign = None, POLISH_TOL
@@ -322,11 +352,11 @@ class ActiveSetPolisher:
             ws = self._working_set(key, active)
             if ws is None:  # singular or contradictory working set
                 break
-            z, y_rows, slack = ws(b)
+            z, y_rows, slack = ws(self, b)
             s_in, y_in = slack[n_eq:], y_rows[n_eq:]
             sign = -min(float(s_in.min()) * inv_b, float(y_in.min()) * self.inv_c)
             if sign <= best_sign:
-                best, best_sign = (ws, z, y_rows, slack), sign
+                best, best_sign = (ws, z, y_rows, slack, active), sign
                 if sign <= EXACT_TOL:
                     break
             active = y_in > s_in
@@ -334,9 +364,43 @@ class ActiveSetPolisher:
             if new_key == key:
                 break
             key = new_key
-        if best is None or not best[0].accurate(best[1], best[2], best[3]):
+        if best is None or not best[0].accurate(self, best[1], best[2], best[3]):
             return None
-        return best[1]
+        z, slack, active = best[1], best[3], best[4]
+        canon = np.asarray(slack[n_eq:] * inv_b <= EXACT_TOL)
+        if np.array_equal(canon, active):
+            return z, active
+        ws = self._working_set(canon.tobytes(), canon)
+        if ws is not None:
+            zc, yc, sc = ws(self, b)
+            sign = -min(float(sc[n_eq:].min()) * inv_b, float(yc[n_eq:].min()) * self.inv_c)
+            if sign <= POLISH_TOL and ws.accurate(self, zc, yc, sc):
+                return zc, canon
+        return None if canonical_only else (z, active)
+
+    def kkt_block(self, idx: IntArray) -> sp.csc_matrix:
+        """Return the principal submatrix of the full KKT matrix on ``idx`` (ascending), as CSC.
+
+        Gathered from the full matrix's columns with numpy (a working set's system is
+        built on every cache miss; scipy's indexing costs several times more). The
+        entries keep their order, so the result is canonical.
+        """
+        ptr, pos = self._K_ptr, self._K_pos
+        m = idx.size
+        starts, counts = ptr[idx], ptr[idx + 1] - ptr[idx]
+        ends = np.cumsum(counts)
+        take = np.arange(ends[-1] if m else 0) + np.repeat(starts - ends + counts, counts)
+        pos[idx] = np.arange(m)
+        try:
+            rows = pos[self._K_row[take]]
+        finally:  # the scratch map must be clean for the next call, whatever happens
+            pos[idx] = -1
+        keep = rows >= 0
+        indptr = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(np.bincount(np.repeat(np.arange(m), counts)[keep], minlength=m), out=indptr[1:])
+        K = sp.csc_matrix((self._K_val[take][keep], rows[keep], indptr), shape=(m, m))
+        K.has_sorted_indices = True
+        return K
 
     def times_P(self, z: FloatArray) -> FloatArray:
         """``P z`` with the full symmetric Hessian."""

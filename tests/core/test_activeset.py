@@ -152,6 +152,56 @@ def test_the_certificate_fails_off_the_optimum() -> None:
     assert _certificate(qp, z, b) > POLISH_TOL
 
 
+def test_a_sets_first_use_is_certified_at_its_point_and_later_ones_by_its_bounds() -> None:
+    """The first certified use of a working set evaluates the KKT conditions directly;
+    the second builds the set's residual bounds. Both refuse the set where it is wrong,
+    and the point's bits do not depend on which of the two certified it.
+    """
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
+    solver = mpc._compiled.activeset
+    assert solver is not None
+    high, near, low = np.array([0.9, 0.8]), np.array([0.9001, 0.7999]), np.array([0.1, 0.1])
+    assert solver.solve(solver.new_model(), high, mpc.qp.b(high)) is not None
+    (maps,) = [m for m in solver._sets.values() if m is not None and m.uses]
+    assert maps.uses == 1 and maps.coef_on is None  # certified at its point, no bounds yet
+    points = {}
+    for x0 in (near, low, near):
+        b = mpc.qp.b(x0)
+        ul = maps.UL @ x0 + maps.ul0
+        direct = solver._kkt_at(maps, solver._certify(maps, x0, b, ul)[0], ul, b)
+        z, margin = solver._certify(maps, x0, b, ul)  # uses >= 2: from the bounds
+        assert maps.coef_on is not None
+        assert (margin <= POLISH_TOL) == (direct <= POLISH_TOL)
+        assert (margin <= POLISH_TOL) == (x0 is near)  # the set is wrong at `low`
+        assert direct <= margin + 1e-15  # the bounds bound the direct violation
+        points.setdefault(x0.tobytes(), []).append(z)
+    for zs in points.values():
+        for z in zs[1:]:
+            np.testing.assert_array_equal(z, zs[0])
+
+
+def test_loose_residual_bounds_defer_to_the_direct_check() -> None:
+    """A set's residual bounds hold for every ``x0`` and may be loose at one: where they
+    fail, the direct KKT check decides, as on the set's first use, so whether a point is
+    accepted never depends on how often its set was met.
+    """
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
+    solver = mpc._compiled.activeset
+    assert solver is not None
+    high = np.array([0.9, 0.8])
+    b = mpc.qp.b(high)
+    assert solver.solve(solver.new_model(), high, b) is not None
+    (maps,) = [m for m in solver._sets.values() if m is not None and m.uses]
+    ul = maps.UL @ high + maps.ul0
+    solver._certify(maps, high, b, ul)  # second use: the bounds are built
+    assert maps.coef_on is not None
+    maps.stat = (1.0, 1.0)  # bounds far looser than POLISH_TOL
+    z, margin = solver._certify(maps, high, b, ul)
+    assert margin == solver._kkt_at(maps, z, ul, b) <= POLISH_TOL
+
+
 def test_only_box_constrained_mpc_qps_condense() -> None:
     net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
     mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
@@ -170,6 +220,82 @@ def test_large_players_keep_the_interior_point_route() -> None:
     whole = PlayerMPC(net, tuple(range(16)), 14, 998.4, 1.0, 0.5)
     single = PlayerMPC(net, (5,), 14, 998.4, 1.0, 0.5)
     assert whole._compiled.activeset is None and single._compiled.activeset is not None
+
+
+def _cen_states(config: Config) -> list[np.ndarray]:
+    """The states CEN's one player (above the active-set threshold) solves in closed loop."""
+    seen: list[np.ndarray] = []
+    original = PlayerMPC.solve
+
+    def recorded(self: PlayerMPC, x0: np.ndarray) -> Any:
+        seen.append(np.array(x0))
+        return original(self, x0)
+
+    PlayerMPC.solve = recorded  # type: ignore[method-assign]
+    try:
+        simulate(config, "cen")
+    finally:
+        PlayerMPC.solve = original  # type: ignore[method-assign]
+    return seen
+
+
+def test_a_large_player_is_hot_started_from_its_last_working_set(paper_config: Config) -> None:
+    """On the interior-point route the polish's iterations start from the last working set.
+
+    Along CEN's closed loop most solves are certified that way (0 iterations: Clarabel
+    is not called), and every plan is bit-identical to the reference route's (Clarabel,
+    polished from its own point): both land on the optimum's canonical working set.
+    """
+    c = paper_config
+    net = network_from_config(c)
+    args = (net, tuple(range(16)), c.horizon, c.state_weight, c.input_weight, c.setpoint)
+    hot, ref = PlayerMPC(*args), PlayerMPC(*args, active_set=False)
+    assert hot._compiled.activeset is None  # the interior-point route
+    n_hot = 0
+    for x0 in _cen_states(c):
+        a, b = hot.solve(x0), ref.solve(x0)
+        n_hot += a.iterations == 0
+        assert b.iterations > 0 and a.polished and b.polished
+        np.testing.assert_array_equal(a.u, b.u)
+        np.testing.assert_array_equal(a.x, b.x)
+    assert n_hot >= 25  # of 50 solves (measured: 49)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_hot_start_from_a_wrong_last_working_set_is_still_exact(
+    paper_config: Config, seed: int
+) -> None:
+    """A wrong last working set costs iterations or a Clarabel solve, never a bit.
+
+    From a random working set the iterations either land on the optimum's canonical
+    set or decline (then Clarabel solves): the plan is bit-identical to a fresh
+    player's either way.
+    """
+    c = paper_config
+    net = network_from_config(c)
+    args = (net, tuple(range(16)), c.horizon, c.state_weight, c.input_weight, c.setpoint)
+    hot, ref = PlayerMPC(*args), PlayerMPC(*args, active_set=False)
+    rng = np.random.default_rng(seed)
+    states = _cen_states(c)
+    hot.solve(states[0])
+    assert hot._last_active is not None
+    for x0 in states[1 :: 7]:
+        hot._last_active = rng.random(hot._last_active.size) < rng.uniform(0.05, 0.6)
+        a = hot.solve(x0)
+        fresh = PlayerMPC(*args).solve(x0)
+        np.testing.assert_array_equal(a.u, fresh.u)
+        b = ref.solve(x0)
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=AGREE * (1.0 + np.abs(b.u).max()))
+
+
+def test_no_hot_start_without_a_unique_optimum(paper_config: Config) -> None:
+    """With ``input_weight = 0`` optima may tie: every solve goes through Clarabel."""
+    c = paper_config
+    net = network_from_config(c)
+    mpc = PlayerMPC(net, tuple(range(16)), c.horizon, c.state_weight, 0.0, c.setpoint)
+    assert mpc._compiled.polisher is not None and not mpc._compiled.polisher.unique
+    for x in (0.2, 0.5, 0.21):
+        assert mpc.solve(np.full(16, x)).iterations > 0
 
 
 def test_blocked_matmul_is_the_product() -> None:
@@ -206,7 +332,9 @@ def _cached_margin(solver: ActiveSetSolver, key: bytes, x0: np.ndarray) -> tuple
     that vanish on the set; the full one recomputes the KKT conditions at the point.
     """
     maps = solver._sets[key]
-    assert maps is not None and maps.Xx is not None
+    assert maps is not None
+    if maps.coef_on is None:  # built on a set's second certified use: build it now
+        solver._full_map(maps)
     b = solver.qp.b(x0)
     z, cheap = solver._certify(maps, x0, b, maps.UL @ x0 + maps.ul0)
     return cheap, _certificate(solver.qp, z, b)
@@ -239,8 +367,8 @@ def test_a_cached_working_set_is_certified_at_every_state_and_refused_where_wron
     assert cold is not None
     np.testing.assert_array_equal(hot[0], cold[0])
     assert _certificate(mpc.qp, hot[0], mpc.qp.b(low)) <= POLISH_TOL
-    new_key = next(  # the set the stale start moved to, its map built
-        k for k, m in solver._sets.items() if k != key and m is not None and m.Xx is not None
+    new_key = next(  # the set the stale start moved to, certified there
+        k for k, m in solver._sets.items() if k != key and m is not None and m.uses
     )
     cheap, full = _cached_margin(solver, new_key, low)
     assert cheap <= POLISH_TOL and full <= POLISH_TOL
@@ -298,3 +426,74 @@ def test_the_chain_solve_by_powers_of_n_is_forward_substitution(seed: int) -> No
     lu_chain = _UnitTriangular(B)
     assert lu_chain.lu is not None
     np.testing.assert_allclose(B @ lu_chain.solve(R), R, rtol=0, atol=1e-10)
+
+
+def _entry_bytes(maps: Any) -> int:
+    """The measured bytes of one cached working-set map (its arrays)."""
+    arrays = [maps.UL, maps.ul0, maps.at_lo, maps.at_hi, maps.sign, maps.lo_free, maps.hi_free]
+    return sum(a.nbytes for a in arrays) + (0 if maps.coef_on is None else maps.coef_on.nbytes)
+
+
+def _solver_bytes(solver: ActiveSetSolver, x0s: list[np.ndarray]) -> int:
+    """The solver's arrays and DAQP's workspace, plus a cache full of its largest map.
+
+    The maps are measured on the sets met from ``x0s`` (residual bounds built).
+    """
+    ws = solver.new_model()
+    for x0 in x0s:
+        solver.solve(ws, x0, solver.qp.b(x0))
+    maps = [m for m in solver._sets.values() if m is not None]
+    for m in maps:
+        if m.coef_on is None:
+            solver._full_map(m)
+    return solver.array_bytes() + solver.cache_size * max(_entry_bytes(m) for m in maps)
+
+
+@pytest.mark.parametrize("horizon", [8, 14, 20, 25])
+def test_an_active_set_player_stays_within_its_memory_bound(horizon: int) -> None:
+    """Issue 16: arrays, DAQP's workspace and a full map cache within MAX_PLAYER_BYTES."""
+    from coal.mpc import MAX_PLAYER_BYTES
+
+    net = grid_network(4, 1.0)
+    players = [(0, 1, 4, 5), (5, 6, 9, 10), (0, 1, 2, 3), (0, 4, 8, 12, 13), (5,), (0, 1)]
+    rng = np.random.default_rng(horizon)
+    on_path = 0
+    for nodes in players:
+        solver = PlayerMPC(net, nodes, horizon, 998.4, 1.0, 0.5)._compiled.activeset
+        if solver is not None:
+            on_path += 1
+            x0s = list(rng.uniform(0.2, 0.8, size=(6, len(nodes))))
+            assert _solver_bytes(solver, x0s) <= MAX_PLAYER_BYTES
+    assert on_path >= 2
+
+
+def test_the_map_cache_gives_way_to_the_arrays_under_a_tight_bound() -> None:
+    net = grid_network(4, 1.0)
+    qp = PlayerMPC(net, (0, 1, 4, 5), 14, 998.4, 1.0, 0.5).qp
+    u_col = 4 * 15
+    roomy = ActiveSetSolver(qp, u_col)
+    tight = ActiveSetSolver(qp, u_col, max_bytes=roomy.array_bytes() + 1)
+    assert roomy.cache_size > 2 and tight.cache_size == 2  # the floor: two maps
+    entry = 2 * roomy.F.nbytes + 5 * roomy.f0.nbytes + 8 * (qp.b0.size - qp.n_zero)
+    assert ActiveSetSolver(qp, u_col, max_bytes=roomy.array_bytes() + 3 * entry).cache_size == 3
+
+
+def test_a_kept_elimination_is_shared_read_only_and_changes_no_bit() -> None:
+    """Players that differ only in weights or bounds share their states' elimination."""
+    import coal.activeset as AS
+
+    net = grid_network(4, 1.0)
+    AS._ELIMINATIONS.clear()
+    a = PlayerMPC(net, (0, 1), 8, 998.4, 1.0, 0.5)._compiled.activeset
+    b = PlayerMPC(net, (0, 1), 8, 300.0, 2.0, 0.5)._compiled.activeset  # other weights
+    assert a is not None and b is not None and len(AS._ELIMINATIONS) == 1
+    assert b._Su is a._Su and not a._Su.flags.writeable
+    AS._ELIMINATIONS.clear()  # a fresh elimination: the same bits
+    fresh = PlayerMPC(net, (0, 1), 8, 300.0, 2.0, 0.5)._compiled.activeset
+    assert fresh is not None and fresh._Su is not b._Su
+    np.testing.assert_array_equal(fresh._H, b._H)
+    x0 = np.array([0.9, 0.2])
+    out_b = b.solve(b.new_model(), x0, b.qp.b(x0))
+    out_f = fresh.solve(fresh.new_model(), x0, fresh.qp.b(x0))
+    assert out_b is not None and out_f is not None
+    np.testing.assert_array_equal(out_b[0], out_f[0])

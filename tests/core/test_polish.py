@@ -8,7 +8,10 @@ interior-point pair and must land on that optimum to rounding, or decline.
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 import itertools
+import weakref
 
 import clarabel
 import numpy as np
@@ -134,3 +137,113 @@ def test_a_working_set_larger_than_the_cache_is_not_kept_and_changes_no_bit() ->
     assert not [ws for ws in tight._sets.values() if ws is not None] and tight._bytes == 0
     assert roomy._bytes > 1  # the roomy cache did keep factors: the bound was what differed
     assert tight.n_factorizations > roomy.n_factorizations  # the revisited state missed
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**16), picks=st.lists(st.booleans(), min_size=8, max_size=8))
+def test_a_kkt_block_is_the_principal_submatrix_of_the_full_kkt_matrix(
+    seed: int, picks: list[bool]
+) -> None:
+    """The numpy gather equals scipy's indexing of [[P, A'], [A, 0]], and is canonical."""
+    qp, P, _, A, _ = _random_qp(seed)
+    pol = ActiveSetPolisher(qp)
+    full = np.block([[P, A.T], [A, np.zeros((A.shape[0],) * 2)]])
+    size = full.shape[0]
+    idx = np.flatnonzero(np.resize(np.array(picks), size))
+    K = pol.kkt_block(idx)
+    np.testing.assert_array_equal(K.toarray(), full[np.ix_(idx, idx)])
+    assert K.has_canonical_format
+    assert np.all(pol._K_pos == -1)  # the scratch map is left clean for the next call
+
+
+def test_iterations_from_any_guess_land_on_the_exact_optimum_or_decline() -> None:
+    """The hot start of the interior-point path (coal.mpc): no interior point, any guess.
+
+    Diagonal positive Hessians make the optimum unique (``ActiveSetPolisher.unique``);
+    from a random working set the iterations either decline or return that optimum,
+    lying on a working set that gives the same point when started from.
+    """
+    solved = landed = 0
+    for seed in range(40):
+        qp, P, c, A, b = _random_qp(seed)
+        P = np.diag(np.diag(P))
+        qp = dataclasses.replace(qp, P=sp.triu(sp.csc_matrix(P)).tocsc())
+        if str(_clarabel(qp).status) != "Solved":  # the random equality may leave the box empty
+            continue
+        solved += 1
+        pol = ActiveSetPolisher(qp)
+        assert pol.unique
+        ref = _exact_optimum(P, c, A, b)
+        rng = np.random.default_rng(seed)
+        for _ in range(10):
+            out = pol.iterate(b, rng.random(b.size - qp.n_zero) < 0.5)
+            if out is None:
+                continue
+            landed += 1
+            np.testing.assert_allclose(out[0], ref, rtol=0, atol=1e-9 * (1 + np.abs(ref).max()))
+            again = pol.iterate(b, out[1])
+            assert again is not None
+            np.testing.assert_array_equal(again[0], out[0])
+    assert solved >= 20 and landed >= 20  # measured: 40 QPs, 49 of 400 random guesses land
+
+
+def test_a_hessian_with_a_zero_weight_is_not_unique() -> None:
+    """A zero diagonal entry (``q = 0`` or ``r = 0``): optima may tie, no hot start."""
+    qp, P, *_ = _random_qp(3)
+    D = np.diag(np.diag(P))
+    D[0, 0] = 0.0
+    qp = dataclasses.replace(qp, P=sp.triu(sp.csc_matrix(D)).tocsc())
+    assert not ActiveSetPolisher(qp).unique
+
+
+def test_an_evicted_polisher_is_freed_without_the_cyclic_garbage_collector() -> None:
+    """Issue 16: no reference cycle keeps a dropped player's factors alive.
+
+    A sweep's bank evicts players all the time; with a cycle between a polisher and
+    its working sets each one waited for the cyclic GC (a chunk's peak RSS doubled).
+    """
+    qp, *_, b = _random_qp(1)
+    sol = _clarabel(qp)
+    pol = ActiveSetPolisher(qp)
+    assert pol.polish(b, np.asarray(sol.s), np.asarray(sol.z)) is not None
+    assert any(ws is not None for ws in pol._sets.values())
+    ref = weakref.ref(pol)
+    gc.disable()
+    try:
+        del pol
+        assert ref() is None
+    finally:
+        gc.enable()
+
+
+def test_the_point_lies_on_the_canonical_working_set_whatever_the_guess() -> None:
+    """Degenerate rows (zero slack, zero multiplier) are consistent in or out of a set;
+    the point is put on the set of every row at its bound, so its bits do not depend on
+    the guess the iterations started from.
+    """
+    from coal.mpc import PlayerMPC, clarabel_settings
+    from coal.network import grid_network
+
+    net = grid_network(3, 1.0)
+    mpc = PlayerMPC(net, (0, 1, 3, 4), 6, 30.0, 1.0, 0.5, active_set=False)
+    qp = mpc.qp
+    pol = ActiveSetPolisher(qp)
+    rng = np.random.default_rng(0)
+    # Nodes at their set-point (0.5) keep their flows shut with zero multipliers.
+    at_setpoint = [[0.5, 0.5, 0.5, 0.5], [0.5, 0.5, 0.7, 0.5], [0.6, 0.5, 0.5, 0.5]]
+    landed = 0
+    for x in [*np.array(at_setpoint), *rng.uniform(0.3, 0.7, size=(3, 4))]:
+        b = qp.b(x)
+        sol = clarabel.DefaultSolver(qp.P, qp.c, qp.A, b, qp.cones, clarabel_settings()).solve()
+        ref = pol.iterate(b, pol.guess(np.asarray(sol.s), np.asarray(sol.z)))
+        assert ref is not None
+        z_ref, canon = ref
+        slack = (b - qp.A @ z_ref)[qp.n_zero :]
+        np.testing.assert_array_equal(canon, slack / (1 + np.abs(b).max()) <= 1e-11)
+        for _ in range(20):
+            out = pol.iterate(b, canon ^ (rng.random(canon.size) < 0.1))
+            if out is not None:
+                landed += 1
+                np.testing.assert_array_equal(out[0], z_ref)  # measured: 20 of 200 differed
+                np.testing.assert_array_equal(out[1], canon)  # before the canonical set
+    assert landed >= 100

@@ -41,10 +41,10 @@ rule sweep_chunk:
         f"{SWEEP_DIR}/chunks/{{start}}-{{stop}}.benchmark.tsv"
     params:
         python=PY,
-    # For a cluster (profiles/slurm): a chunk of 10 laptop points peaks at ~3 GB RSS (the
-    # compiled QPs of up to 10 banks at Np <= 25) and takes ~1-2 CPU minutes.
+    # For a cluster (profiles/slurm): a chunk of 10 laptop points peaks at about 320 MiB
+    # RSS (bounded banks and polish caches, issue 16) and takes ~0.5-1 CPU minute.
     resources:
-        mem_mb=4096,
+        mem_mb=1024,
         runtime=30,
     wildcard_constraints:
         preset=r"[A-Za-z0-9_-]+",
