@@ -349,6 +349,28 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def _packaged_defaults() -> dict[str, Any]:
+    """Return a fresh copy of ``defaults.yaml``, parsed once per version of the file.
+
+    PyYAML's parser is pure Python (about 20 ms for this file), and a space file's
+    validation builds a config for every value it checks (two dozen per space, most of
+    a sweep chunk's start-up). The parse is keyed by the file's size and mtime, so an
+    edited file is read again.
+    """
+    try:
+        st = DEFAULTS_PATH.stat()
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot read config file {str(DEFAULTS_PATH)!r}: {exc.strerror}"
+        ) from exc
+    return copy.deepcopy(_parse_defaults(st.st_mtime_ns, st.st_size))
+
+
+@functools.lru_cache(maxsize=1)
+def _parse_defaults(mtime_ns: int, size: int) -> dict[str, Any]:
+    return _read_yaml(DEFAULTS_PATH)
+
+
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     """Parse ``KEY=VALUE`` strings; each VALUE is read as YAML (so ``null``, ``4``, ``0.5``).
 
@@ -392,7 +414,7 @@ def load_config(
         The resolved, validated parameter set.
 
     """
-    values = _read_yaml(DEFAULTS_PATH)
+    values = _packaged_defaults()
     if path is not None:
         values.update(_read_yaml(Path(path)))
     if overrides:

@@ -20,7 +20,15 @@ import yaml
 from coal.cli import main as coal_main
 from coal.config import load_config, load_schema
 from coal.study.calibration import physical_start
-from coal.study.robustness.space import DERIVED, SCHEMA_FILE, Levels, Range, SpaceError, load_space
+from coal.study.robustness.space import (
+    DERIVED,
+    SCHEMA_FILE,
+    Levels,
+    Range,
+    SpaceError,
+    load_space,
+    write_design,
+)
 from coal.study.tables import load_references
 
 REPO = Path(__file__).resolve().parents[2]
@@ -459,3 +467,106 @@ def test_anchored_q_at_the_default_steps_is_the_default_q(tmp_path: Path) -> Non
     (p,) = space.points()
     assert p["state_weight"] == load_config().state_weight  # 998.4: the documented closed form
     assert abs(p["source_max"] - load_config().source_max) < 1e-4  # 0.0986 is it to 3 digits
+
+
+# ---------------------------------------------------------------- design files
+
+
+def _morris(tmp_path: Path) -> Path:
+    return _write(
+        tmp_path,
+        {
+            "method": "morris",
+            "samples": 2,
+            "seed": 3,
+            "mode": "anchored",
+            "parameters": {
+                "steps": {"low": 12, "high": 16, "integer": True},
+                "horizon": 4,
+                "coalition_lifetime": [3, 5],
+                "input_weight": {"low": 0.5, "high": 2.0, "log": True},
+            },
+        },
+    )
+
+
+@pytest.mark.parametrize("preset", ["laptop", "smoke", "full"])
+def test_a_design_file_gives_the_points_of_the_space_bit_for_bit(
+    preset: str, tmp_path: Path
+) -> None:
+    path = SWEEP / f"{preset}.yaml"
+    drawn = load_space(path)
+    write_design(drawn, tmp_path / "design.json")
+    read = load_space(path, design=tmp_path / "design.json")
+    assert read.unit_design().tobytes() == drawn.unit_design().tobytes()
+    assert read.points() == drawn.points()
+
+
+def test_a_design_is_refused_for_another_text_of_its_space(tmp_path: Path) -> None:
+    path = _morris(tmp_path)
+    write_design(load_space(path), tmp_path / "design.json")
+    # the same parameters with another seed: another design, refused
+    path.write_text(path.read_text().replace("seed: 3", "seed: 4"))
+    with pytest.raises(SpaceError, match=r"design file .*design\.json' was drawn for another"):
+        load_space(path, design=tmp_path / "design.json")
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("{not json", "is not valid JSON"),
+        ('{"format": 2}', "format 2 is not allowed: must be 1"),
+        ("[1, 2]", "format 'list' is not allowed"),
+        ("ROWS_CUT", "rows are not allowed: must be 8 rows of the 3 columns"),
+        ("ROWS_OUT", "in \\[0, 1\\]"),
+        ("COLUMNS", "rows are not allowed"),
+    ],
+)
+def test_a_bad_design_file_is_refused_naming_it(text: str, words: str, tmp_path: Path) -> None:
+    import json
+
+    path = _morris(tmp_path)
+    design = tmp_path / "design.json"
+    write_design(load_space(path), design)
+    record = json.loads(design.read_text())
+    if text == "ROWS_CUT":
+        record["rows"] = record["rows"][:-1]
+    elif text == "ROWS_OUT":
+        record["rows"][0][0] = 1.5
+    elif text == "COLUMNS":
+        record["columns"] = record["columns"][::-1]
+    if text.isupper():
+        text = json.dumps(record)
+    design.write_text(text)
+    with pytest.raises(SpaceError, match=rf"design file .*design\.json'.*{words}"):
+        load_space(path, design=design)
+
+
+def test_coal_sweep_with_a_design_never_imports_salib_and_gives_the_same_rows(
+    tmp_path: Path,
+) -> None:
+    import subprocess
+
+    from conftest import PY
+
+    path = _morris(tmp_path)
+    design = tmp_path / "design.json"
+    assert coal_main(["design", "--space", str(path), "--out", str(design)]) == 0
+    code = (
+        "import sys\nfrom coal.cli import main\n"
+        f"assert main(['sweep', '--space', {str(path)!r}, '--design', {str(design)!r}, "
+        f"'--points', '1:2', '--out', {str(tmp_path / 'with.csv')!r}, '--no-progress']) == 0\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('SALib', 'pandas'))\n"
+        "assert not bad, bad\n"
+    )
+    proc = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    args = ["sweep", "--space", str(path), "--points", "1:2", "--no-progress"]
+    assert coal_main([*args, "--out", str(tmp_path / "without.csv")]) == 0
+
+    def rows(name: str) -> list[str]:  # runtime_s aside (it differs on every run)
+        lines = (tmp_path / name).read_text().splitlines()
+        col = lines[0].split(",").index("runtime_s")
+        return [",".join(v for j, v in enumerate(ln.split(",")) if j != col) for ln in lines]
+
+    assert rows("with.csv") == rows("without.csv")

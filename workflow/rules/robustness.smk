@@ -5,7 +5,8 @@
 #   snakemake -j2 results/robustness/laptop/points.csv
 #   snakemake -j2 results/robustness/smoke/points.csv --config sweep_chunk_size=3
 #
-# Not part of the default target. The design is split into chunks of `sweep_chunk_size`
+# Not part of the default target. The design is drawn once (rule sweep_design, the
+# Morris or Saltelli sample: SALib is imported there only) and split into chunks of `sweep_chunk_size`
 # consecutive points, each one job writing chunks/<start>-<stop>.csv atomically; a chunk
 # is named by its point range, so changing the chunk size never reuses a chunk of another
 # size. A killed run resumes: the finished chunks stay, only the others run again. The
@@ -26,10 +27,28 @@
 SWEEP_CODE = code("*.py", "robustness", "claims")
 
 
+rule sweep_design:
+    """The space's design, drawn once: a chunk reads it rather than importing SALib (0.6 CPU-s)."""
+    input:
+        space=SWEEP_SPACE,
+        code=SWEEP_CODE,
+    output:
+        f"{SWEEP_DIR}/chunks/design.json",
+    log:
+        f"{SWEEP_DIR}/chunks/design.log",
+    params:
+        python=PY,
+    wildcard_constraints:
+        preset=r"[A-Za-z0-9_-]+",
+    shell:
+        "{params.python} -m coal.cli design --space {input.space:q} --out {output:q} > {log:q} 2>&1"
+
+
 rule sweep_chunk:
     """Points start..stop-1 of a space: one row each (Table I, errors, claim margins)."""
     input:
         space=SWEEP_SPACE,
+        design=f"{SWEEP_DIR}/chunks/design.json",
         references=REFERENCES,
         code=SWEEP_CODE,
     output:
@@ -51,7 +70,7 @@ rule sweep_chunk:
         start=r"\d+",
         stop=r"\d+",
     shell:
-        "{params.python} -m coal.cli sweep --space {input.space:q} "
+        "{params.python} -m coal.cli sweep --space {input.space:q} --design {input.design:q} "
         "--points {wildcards.start}:{wildcards.stop} --out {output.csv:q} "
         "--timings {output.timings:q} --no-progress > {log:q} 2>&1"
 

@@ -6,6 +6,7 @@
 * ``readme``: inject a generated Markdown block between the README's markers (``--section
   identification``: the census's summary.md, also into docs/guide/identification.md);
 * ``record``: write a run's configuration record (rule ``run_config``);
+* ``design``: draw a robustness space's design once, for its chunks (rule ``sweep_design``);
 * ``sweep``: evaluate points of a robustness space (rule ``sweep_chunk``; also ``coal sweep``);
 * ``merge``: join a sweep's chunk CSVs into ``points.csv`` in point order (rule ``sweep_merge``).
 
@@ -68,9 +69,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_robustness_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """``sweep`` and ``merge``: the robustness study's sampler and its chunks' merge."""
-    from coal.study.robustness.commands import add_merge_arguments, add_sweep_arguments
+    """``design``, ``sweep`` and ``merge``: the robustness study's sampler and its chunks' merge."""
+    from coal.study.robustness.commands import (
+        add_design_arguments,
+        add_merge_arguments,
+        add_sweep_arguments,
+    )
 
+    design = sub.add_parser("design", help="draw a parameter space's design once (JSON)")
+    add_design_arguments(design)
     sweep = sub.add_parser(
         "sweep", help="evaluate Table I and the claims at points of a parameter space (CSV)"
     )
@@ -86,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = _parser().parse_args(argv)
     commands = {"check": _check, "claims": _claims, "readme": _readme, "record": _record}
-    commands.update({"sweep": _sweep, "merge": _merge})
+    commands.update({"design": _design, "sweep": _sweep, "merge": _merge})
     command = commands[args.command]
     return command(args)
 
@@ -164,6 +171,12 @@ def _failed(args: argparse.Namespace) -> int:
         print(f"coal {args.command}: report only (an experiment): exit status 0", file=sys.stderr)
         return 0
     return 1
+
+
+def _design(args: argparse.Namespace) -> int:
+    from coal.study.robustness.commands import design_run
+
+    return design_run(args)
 
 
 def _sweep(args: argparse.Namespace) -> int:

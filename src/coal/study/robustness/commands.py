@@ -1,9 +1,10 @@
-"""The sweep's commands: ``sweep`` (evaluate points) and ``merge`` (join chunks).
+"""The sweep's commands: ``design`` (draw it once), ``sweep`` (evaluate points), ``merge``.
 
 Registered as subcommands of :mod:`coal.study.cli`, which the ``coal`` command
-loads through its ``coal.commands`` entry point (``coal sweep``, ``coal merge``);
-the rules ``sweep_chunk`` and ``sweep_merge`` run them. The logic is in
-:mod:`.sweep` and :mod:`.points`; exit status 0, or 2 on bad input.
+loads through its ``coal.commands`` entry point (``coal design``, ``coal sweep``,
+``coal merge``); the rules ``sweep_design``, ``sweep_chunk`` and ``sweep_merge`` run
+them. The logic is in :mod:`.space`, :mod:`.sweep` and :mod:`.points`; exit status 0,
+or 2 on bad input.
 """
 
 from __future__ import annotations
@@ -13,13 +14,32 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_merge_arguments", "add_sweep_arguments", "merge_run", "sweep_run"]
+__all__ = [
+    "add_design_arguments",
+    "add_merge_arguments",
+    "add_sweep_arguments",
+    "design_run",
+    "merge_run",
+    "sweep_run",
+]
+
+
+def add_design_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of ``design`` to ``p``."""
+    p.add_argument("--space", required=True, metavar="FILE", help="space YAML (config/sweep/)")
+    p.add_argument("--out", required=True, metavar="FILE.json", help="where to write the design")
 
 
 def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     """Add the options of ``sweep`` to ``p``."""
     p.add_argument("--space", required=True, metavar="FILE", help="space YAML (config/sweep/)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="where to write the rows")
+    p.add_argument(
+        "--design",
+        metavar="FILE.json",
+        default=None,
+        help="the space's design, drawn once by `coal design` (else drawn here)",
+    )
     sel = p.add_mutually_exclusive_group()
     sel.add_argument("--points", metavar="A:B", default=None, help="only points A..B-1")
     sel.add_argument("--chunk", metavar="I/N", default=None, help="only chunk I of N (0-based)")
@@ -49,7 +69,7 @@ def sweep_run(args: argparse.Namespace) -> int:
     from coal.study.robustness.sweep import parse_selection, run_sweep
 
     try:
-        space = load_space(args.space)
+        space = load_space(args.space, design=args.design)
         indices = parse_selection(space.n_points(), args.points, args.chunk)
         for path in (args.out, args.timings):
             if path is not None and Path(path).is_dir():
@@ -79,6 +99,22 @@ def sweep_run(args: argparse.Namespace) -> int:
         f"sweep {space.preset}: {len(rows)} points ({failed} failed) in "
         f"{time.perf_counter() - t0:.1f} s -> {args.out}"
     )
+    return 0
+
+
+def design_run(args: argparse.Namespace) -> int:
+    """``design``: draw a space's design and write it; returns the exit status."""
+    from coal.study.robustness.space import SpaceError, load_space, write_design
+
+    try:
+        space = load_space(args.space)
+        if Path(args.out).is_dir():
+            raise SpaceError(f"--out {args.out!r} is not allowed: it is a directory")
+        write_design(space, args.out)
+    except (SpaceError, OSError) as exc:
+        print(f"coal design: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"design {space.preset}: {space.n_points()} points -> {args.out}")
     return 0
 
 

@@ -36,7 +36,9 @@ parameters like any other.
 from __future__ import annotations
 
 import functools
+import hashlib
 import itertools
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -48,10 +50,12 @@ import yaml
 from numpy.typing import NDArray
 
 from coal.config import Config, ConfigError, load_config, load_schema, validate_mapping
+from coal.results import atomic_write_text
 from coal.study import precision
 
 __all__ = [
     "DERIVED",
+    "DESIGN_FORMAT",
     "SCHEMA_FILE",
     "Levels",
     "Range",
@@ -59,6 +63,7 @@ __all__ = [
     "SpaceError",
     "chunk_ranges",
     "load_space",
+    "write_design",
 ]
 
 #: The format of a space file (JSON Schema, shipped with the package).
@@ -66,6 +71,8 @@ SCHEMA_FILE = Path(__file__).with_name("sweep.schema.yaml")
 #: Keys that ``mode: anchored`` derives from ``steps`` (never sampled there): what
 #: :meth:`Space._anchor` returns.
 DERIVED: tuple[str, ...] = ("state_weight", "source_max")
+#: The format of a design file (:func:`write_design`).
+DESIGN_FORMAT = 1
 
 
 class SpaceError(ValueError):
@@ -178,6 +185,8 @@ class Space:
         Saltelli design with second-order indices.
     path
         The space file.
+    digest
+        SHA-256 of the space file's text: what a design file is checked against.
 
     """
 
@@ -192,6 +201,7 @@ class Space:
     num_levels: int = 6
     second_order: bool = False
     path: Path | None = None
+    digest: str = ""
     _base: dict[str, Any] = field(default_factory=dict, repr=False)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -214,8 +224,11 @@ class Space:
         """Return the design in unit coordinates: one row per point, in canonical order.
 
         A space with no varying parameter is one point (a ``(1, 0)`` array),
-        whatever its method.
+        whatever its method. A design read from a file (``load_space(design=...)``) is
+        returned as read: the same floats (:func:`write_design`).
         """
+        if "unit_design" in self._cache:
+            return np.array(self._cache["unit_design"])
         d = len(self.varying)
         if d == 0:
             return np.zeros((1, 0))
@@ -533,7 +546,9 @@ def _references(where: str, path: Path, raw: Mapping[str, Any], override: Any) -
     return refs
 
 
-def load_space(path: str | Path, references: str | Path | None = None) -> Space:
+def load_space(
+    path: str | Path, references: str | Path | None = None, design: str | Path | None = None
+) -> Space:
     """Read and validate a space file.
 
     Parameters
@@ -545,6 +560,9 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
         ``references.yaml`` to use instead of the file's ``references`` key
         (which is relative to the space file; default: ``references.yaml`` in
         the working directory).
+    design
+        A design file of this space (:func:`write_design`): its unit design is used
+        instead of drawing one.
 
     Returns
     -------
@@ -569,7 +587,8 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
     path = Path(path)
     where = repr(str(path))
     try:
-        raw = yaml.safe_load(path.read_text())
+        text = path.read_text()
+        raw = yaml.safe_load(text)
     except OSError as exc:
         raise SpaceError(f"cannot read space file {where}: {exc.strerror}") from None
     except yaml.YAMLError as exc:
@@ -624,10 +643,65 @@ def load_space(path: str | Path, references: str | Path | None = None) -> Space:
         num_levels=int(_get(raw, "num_levels")),
         second_order=bool(_get(raw, "second_order")),
         path=path,
+        digest=hashlib.sha256(text.encode()).hexdigest(),
         _base=base,
     )
+    if design is not None:
+        space._cache["unit_design"] = _read_design(space, Path(design))
     space.points()  # every decoded point must be a valid config
     return space
+
+
+def write_design(space: Space, path: str | Path) -> None:
+    """Write the space's unit design to ``path`` (JSON, atomically), for :func:`load_space`.
+
+    A sweep's chunks are separate processes, and drawing a Morris or Saltelli design
+    imports SALib and pandas (about 0.6 CPU-s of a chunk's start-up, a fifth of a
+    one-point chunk's). The workflow draws it once (rule ``sweep_design``) and every
+    chunk reads it. JSON writes each float with its shortest round-trip repr, so the
+    chunks decode exactly the points an in-process design gives. The file names the
+    space file's SHA-256: a design is read only for the text it was drawn from.
+    """
+    unit = space.unit_design()
+    record = {
+        "format": DESIGN_FORMAT,
+        "space": str(space.path) if space.path is not None else space.preset,
+        "space_sha256": space.digest,
+        "columns": space.varying,
+        "rows": unit.tolist(),
+    }
+    atomic_write_text(path, json.dumps(record) + "\n")
+
+
+def _read_design(space: Space, path: Path) -> NDArray[np.float64]:
+    """Return the unit design of a design file, checked against ``space`` (:func:`write_design`)."""
+    where = f"design file {str(path)!r}"
+    try:
+        record = json.loads(path.read_text())
+    except OSError as exc:
+        raise SpaceError(f"cannot read {where}: {exc.strerror}") from None
+    except ValueError as exc:
+        raise SpaceError(f"{where} is not valid JSON: {exc}") from None
+    if not isinstance(record, dict) or record.get("format") != DESIGN_FORMAT:
+        got = record.get("format") if isinstance(record, dict) else type(record).__name__
+        raise SpaceError(f"{where}: format {got!r} is not allowed: must be {DESIGN_FORMAT}")
+    if record.get("space_sha256") != space.digest:
+        raise SpaceError(
+            f"{where} was drawn for another text of space {space._where()}: "
+            "draw it again (coal design, or rule sweep_design)"
+        )
+    n, d = space.n_points(), len(space.varying)
+    try:
+        unit = np.array(record["rows"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        unit = np.zeros(0)
+    in_cube = unit.shape == (n, d) and bool(np.all((unit >= 0.0) & (unit <= 1.0)))
+    if not in_cube or record.get("columns") != space.varying:
+        raise SpaceError(
+            f"{where}: rows are not allowed: must be {n} rows of the {d} columns "
+            f"{space.varying} of space {space._where()}, in [0, 1]"
+        )
+    return unit
 
 
 def chunk_ranges(path: str | Path, size: int) -> list[tuple[int, int]]:
