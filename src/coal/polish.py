@@ -17,6 +17,7 @@ It depends only on the QP data (:class:`~coal.qp.QPData`), not on the MPC.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections import OrderedDict
 from typing import Any, TypeAlias
@@ -54,6 +55,11 @@ DENSE_KKT = 64
 #: Working sets of QPs with at most this many variables and rows store their whole
 #: solution map ``b -> (z, y)`` as one matrix: an iteration is then one product.
 OPERATOR_SIZE = DENSE_KKT
+
+#: Largest half-bandwidth of the equality rows' Schur complement (:class:`_Schur`) that
+#: is factorised as a band; wider ones (the dense rows of a very large CEN) keep the
+#: sparse LU of the whole reduced KKT system.
+SCHUR_BANDWIDTH = 64
 
 
 def kkt_violation(
@@ -138,14 +144,14 @@ class _WorkingSet:
         self.free = np.flatnonzero(is_free)
         nF, nG = self.free.size, self.general.size
         # The reduced KKT matrix: the principal submatrix of the full one on the free
-        # variables and the other working rows.
-        K = pol.kkt_block(np.concatenate([self.free, n + self.general]))
+        # variables and the other working rows (not needed on the Schur route).
+        block = np.concatenate([self.free, n + self.general])
         self.M: FloatArray | None = None
         self.nbytes = 0  # what the cache holds for this working set
         self.verified = False
         self.solve: Any
         if nF + nG <= DENSE_KKT:
-            Kd = K.toarray()
+            Kd = pol.kkt_block(block).toarray()
             with warnings.catch_warnings():
                 warnings.simplefilter("error", sla.LinAlgWarning)
                 try:
@@ -161,16 +167,27 @@ class _WorkingSet:
             # Decided by size alone, so a working set always gives the same bits.
             if max(n, rows) <= OPERATOR_SIZE:
                 self._operator(pol, Kinv)
+        elif (schur := pol.schur()) is not None and np.array_equal(self.general, schur.rows):
+            # Only the equality rows are general: eliminate the free variables (P is
+            # diagonal and positive) and factorise the banded Schur complement.
+            w = np.zeros(n)
+            w[self.free] = 1.0 / pol.p_diag[self.free]
+            try:
+                band = schur.factor(w)
+            except np.linalg.LinAlgError as exc:  # A_GF rank-deficient: degenerate set
+                raise _Degenerate("singular working set") from exc
+            self.solve = functools.partial(schur.solve, band, w, self.free)
+            self.nbytes = band.nbytes + w.nbytes
         else:
             try:
                 # K is symmetric: a minimum-degree ordering of K' + K, not SuperLU's default
                 # COLAMD (for K'K), measured 2-4x faster with 1.4-2.7x less fill (784 to
                 # 13,888 rows, the CEN KKT systems of the 4x4 to 16x16 grids).
-                lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
+                lu = spla.splu(pol.kkt_block(block), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:  # exactly singular: this working set is degenerate
                 raise _Degenerate("singular working set") from exc
             self.solve = lu.solve
-            self.nbytes = 12 * int(lu.nnz) + 16 * K.shape[0]  # factors' values and indices
+            self.nbytes = 12 * int(lu.nnz) + 16 * block.size  # factors' values and indices
 
     def _operator(self, pol: ActiveSetPolisher, Kinv: FloatArray) -> None:
         """Store ``[z; y] = M b + m0``, the same computation as :meth:`__call__`, unrolled."""
@@ -233,6 +250,60 @@ class _WorkingSet:
 
 class _Degenerate(Exception):
     """A working set whose KKT system has no unique solution."""
+
+
+class _Schur:
+    """The equality rows' Schur complement ``S(w) = A_G diag(w) A_G'`` as a band, for any ``w``.
+
+    With a diagonal positive Hessian, the reduced KKT system of a working set whose only
+    general rows are the equality rows ``G`` (the integrator chain) eliminates its free
+    variables: ``S y = A_G (w r_1) - r_2`` and ``z = w (r_1 - A_G' y)``, where ``w`` is
+    ``1 / P`` on the free variables and 0 on the fixed ones. ``S``'s pattern is the same
+    for every working set, and in the chain's time-major row order it is a band about as
+    wide as the player has nodes, so LAPACK's banded Cholesky (``dpbtrf``) factorises it
+    in ``O(rows * width^2)``: measured 20x cheaper than SuperLU on the whole reduced system
+    for the players of the 4 x 4 grid. The entries of the band are linear in ``w``: one
+    sparse map, built once per polisher.
+    """
+
+    def __init__(self, A: sp.csr_matrix, rows: IntArray) -> None:
+        A_G = sp.csr_matrix(A[rows])
+        C = A_G.tocsc()
+        C.sort_indices()
+        m, n = A_G.shape
+        # Every pair (e, f) of nonzeros sharing a column k adds A_ek A_fk w_k to S.
+        counts = np.diff(C.indptr)
+        col = np.repeat(np.arange(n), counts)
+        reps = counts[col]
+        e = np.repeat(np.arange(C.nnz), reps)
+        f = (  # f runs over e's column: its start, plus 0 .. reps - 1
+            np.repeat(C.indptr[col], reps)
+            + np.arange(e.size)
+            - np.repeat(np.cumsum(reps) - reps, reps)
+        )
+        r, q = C.indices[e], C.indices[f]
+        low = r >= q  # the lower band: ab[r - q, q] = S[r, q] (LAPACK's lower form)
+        e, f, r, q = e[low], f[low], r[low], q[low]
+        self.width = int((r - q).max(initial=0))
+        self.rows, self.m = rows, m
+        self.band_map = sp.csr_matrix(
+            (C.data[e] * C.data[f], ((r - q) * m + q, col[e])), shape=((self.width + 1) * m, n)
+        )
+        self.A, self.AT = A_G, A_G.T.tocsr()
+
+    def factor(self, w: FloatArray) -> FloatArray:
+        """Return the banded Cholesky factor of ``S(w)``; LinAlgError if not positive definite."""
+        ab = np.asarray(self.band_map @ w).reshape(self.width + 1, self.m)
+        return np.asarray(sla.cholesky_banded(ab, lower=True, check_finite=False))
+
+    def solve(self, band: FloatArray, w: FloatArray, free: IntArray, rhs: FloatArray) -> FloatArray:
+        """``[z_F; y_G]`` of the reduced KKT system, right-hand side ``[r_1 (on F); r_2]``."""
+        r1 = np.zeros(w.size)
+        r1[free] = rhs[: free.size]
+        y = sla.cho_solve_banded(
+            (band, True), self.A @ (w * r1) - rhs[free.size :], check_finite=False
+        )
+        return np.concatenate([(w * (r1 - self.AT @ y))[free], y])
 
 
 class ActiveSetPolisher:
@@ -300,6 +371,28 @@ class ActiveSetPolisher:
         self.inv_c = 1.0 / (1.0 + float(np.max(np.abs(qp.c), initial=0.0)))
         self._sets: OrderedDict[bytes, _WorkingSet | None] = OrderedDict()
         self.n_factorizations = 0
+        self._schur: _Schur | bool | None = False  # False: not built yet
+
+    @property
+    def p_diag(self) -> FloatArray:
+        """The Hessian's diagonal (only for a diagonal Hessian)."""
+        assert self._P_diag is not None
+        return np.asarray(self._P_diag)
+
+    def schur(self) -> _Schur | None:
+        """Return the equality rows' banded Schur complement, or ``None`` where it does not apply.
+
+        It applies to a strictly convex QP with a diagonal Hessian (:attr:`unique`) whose
+        Schur complement is a band at most :data:`SCHUR_BANDWIDTH` wide; built on the
+        first large working set. The route depends on the QP alone, so a point never
+        depends on what was solved before.
+        """
+        if self._schur is False:
+            rows = np.flatnonzero(~self.single[: self.n_eq])
+            schur = _Schur(self.A, rows) if self.unique and not self.dense and rows.size else None
+            self._schur = schur if schur is not None and schur.width <= SCHUR_BANDWIDTH else None
+        assert not isinstance(self._schur, bool)
+        return self._schur
 
     def polish(self, b: FloatArray, s: FloatArray, y: FloatArray) -> FloatArray | None:
         """Return the polished primal point, or ``None`` if no consistent active set was found.

@@ -9,6 +9,7 @@ interior-point pair and must land on that optimum to rounding, or decline.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import gc
 import itertools
 import weakref
@@ -20,6 +21,7 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coal import polish
 from coal.polish import ActiveSetPolisher
 from coal.qp import QPData
 
@@ -247,3 +249,83 @@ def test_the_point_lies_on_the_canonical_working_set_whatever_the_guess() -> Non
                 np.testing.assert_array_equal(out[0], z_ref)  # measured: 20 of 200 differed
                 np.testing.assert_array_equal(out[1], canon)  # before the canonical set
     assert landed >= 100
+
+
+# ---------------------------------------------------------------- the banded Schur route
+
+
+def _grid_player(nodes: tuple[int, ...], horizon: int = 14) -> QPData:
+    from coal.mpc import PlayerMPC
+    from coal.network import grid_network
+
+    mpc = PlayerMPC(grid_network(4, 1.0), nodes, horizon, 30.0, 1.0, 0.5, active_set=False)
+    return mpc.qp
+
+
+@pytest.mark.parametrize("nodes", [(5,), (0, 1, 4, 5), tuple(range(16))])
+def test_the_banded_schur_route_equals_the_sparse_lu_on_every_working_set(
+    nodes: tuple[int, ...], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The equality rows' Schur complement, factorised as a band, solves the same systems.
+
+    Both routes land on the same working sets, at points that agree to rounding; the
+    Schur route was taken (its solves are the band's), and a polisher whose band limit
+    excludes every QP takes the sparse LU.
+    """
+    from coal.mpc import clarabel_settings
+
+    qp = _grid_player(nodes)
+    schur = ActiveSetPolisher(qp)
+    assert schur.schur() is not None
+    monkeypatch.setattr(polish, "SCHUR_BANDWIDTH", -1)
+    lu = ActiveSetPolisher(qp)
+    assert lu.schur() is None
+    rng = np.random.default_rng(len(nodes))
+    for x in [np.full(len(nodes), 0.5), *rng.uniform(0.2, 0.8, size=(4, len(nodes)))]:
+        b = qp.b(x)
+        sol = clarabel.DefaultSolver(qp.P, qp.c, qp.A, b, qp.cones, clarabel_settings()).solve()
+        guess = schur.guess(np.asarray(sol.s), np.asarray(sol.z))
+        a, c = schur.iterate(b, guess), lu.iterate(b, guess)
+        assert a is not None and c is not None
+        np.testing.assert_array_equal(a[1], c[1])
+        np.testing.assert_allclose(a[0], c[0], rtol=0, atol=1e-11 * (1 + np.abs(c[0]).max()))
+    def banded(pol: ActiveSetPolisher) -> int:
+        return sum(isinstance(ws.solve, functools.partial) for ws in pol._sets.values() if ws)
+
+    assert banded(schur) > 0 and banded(lu) == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**16))
+def test_the_band_is_the_schur_complement_for_any_weights(seed: int) -> None:
+    """``S(w) = A_G diag(w) A_G'``: the band holds its lower diagonals, and nothing lies outside."""
+    qp = _grid_player((0, 1, 4, 5), horizon=6)
+    sc = ActiveSetPolisher(qp).schur()
+    assert sc is not None
+    rng = np.random.default_rng(seed)
+    w = rng.uniform(0.0, 3.0, size=qp.c.size) * (rng.random(qp.c.size) < 0.7)
+    A_G = sc.A.toarray()
+    S = (A_G * w) @ A_G.T
+    ab = np.asarray(sc.band_map @ w).reshape(sc.width + 1, sc.m)
+    tol = 1e-14 * (1 + np.abs(S).max())
+    for k in range(sc.width + 1):
+        np.testing.assert_allclose(ab[k, : sc.m - k], np.diag(S, -k), rtol=0, atol=tol)
+    assert np.abs(np.tril(S, -sc.width - 1)).max(initial=0.0) == 0.0
+    assert sc.width < sc.m / 4  # a band indeed: the chain couples neighbouring stages only
+
+
+def test_a_singular_schur_complement_is_a_degenerate_working_set() -> None:
+    """Every variable fixed: ``S = 0`` is not positive definite, and the set is refused."""
+    qp = _grid_player((5,))
+    sc = ActiveSetPolisher(qp).schur()
+    assert sc is not None
+    with pytest.raises(np.linalg.LinAlgError):
+        sc.factor(np.zeros(qp.c.size))
+
+
+def test_a_non_diagonal_hessian_keeps_the_sparse_lu() -> None:
+    """The elimination needs ``P`` diagonal and positive: otherwise no Schur route."""
+    qp = _grid_player((0, 1, 4, 5))
+    n = qp.c.size
+    coupled = sp.triu(qp.P + sp.diags([0.1 * np.ones(n - 1)], [1], shape=(n, n))).tocsc()
+    assert ActiveSetPolisher(dataclasses.replace(qp, P=coupled)).schur() is None
