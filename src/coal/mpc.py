@@ -449,14 +449,15 @@ class PlayerMPC:
                 return self._unpack(out[0], out[1], True)
             self._daqp = None  # not certified: a fresh workspace (cold start) next time
         polisher = compiled.polisher
-        if (
-            self.active_set
-            and polisher is not None
-            and polisher.unique
-            and self._last_active is not None
-        ):
-            # Certified from the last working set: the optimum, without an interior point.
-            hot = polisher.iterate(b, self._last_active, canonical_only=True)
+        if self.active_set and polisher is not None and polisher.unique:
+            # Certified from the last working set, or on a first solve from the empty
+            # one: the optimum, without an interior point. Either lands on the canonical
+            # working set, a function of the optimum alone, as Clarabel's polished point
+            # does: the same bits.
+            if self._last_active is not None:
+                hot = polisher.iterate(b, self._last_active, canonical_only=True)
+            else:
+                hot = polisher.cold_start(b)
             if hot is not None:
                 self.n_solves += 1
                 z, self._last_active = hot

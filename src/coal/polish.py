@@ -61,6 +61,9 @@ OPERATOR_SIZE = DENSE_KKT
 #: sparse LU of the whole reduced KKT system.
 SCHUR_BANDWIDTH = 64
 
+#: Active-set steps of a start from the empty working set (:meth:`ActiveSetPolisher.cold_start`).
+COLD_ITERATIONS = 24
+
 
 def kkt_violation(
     qp: QPData,
@@ -409,7 +412,12 @@ class ActiveSetPolisher:
         return np.asarray(y[n_eq:] > s[n_eq:])
 
     def iterate(
-        self, b: FloatArray, active: NDArray[np.bool_], *, canonical_only: bool = False
+        self,
+        b: FloatArray,
+        active: NDArray[np.bool_],
+        *,
+        canonical_only: bool = False,
+        max_iter: int | None = None,
     ) -> tuple[FloatArray, NDArray[np.bool_]] | None:
         """Active-set iterations from the guess ``active`` (one flag per inequality row).
 
@@ -441,7 +449,7 @@ class ActiveSetPolisher:
         key = active.tobytes()
         inv_b = 1.0 / (1.0 + float(np.abs(b).max()))
         best, best_sign = None, POLISH_TOL
-        for _ in range(self.max_iter):
+        for _ in range(self.max_iter if max_iter is None else max_iter):
             ws = self._working_set(key, active)
             if ws is None:  # singular or contradictory working set
                 break
@@ -470,6 +478,20 @@ class ActiveSetPolisher:
             if sign <= POLISH_TOL and ws.accurate(self, zc, yc, sc):
                 return zc, canon
         return None if canonical_only else (z, active)
+
+    def cold_start(self, b: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+        """Iterate from the empty working set: the optimum without an interior point.
+
+        The first step is the unconstrained optimum, the next ones add the bounds it
+        violates and release wrong-signed ones (primal-dual active-set steps, at most
+        :data:`COLD_ITERATIONS`). Only where a working set is cheap to factorise (the
+        banded Schur route, or a dense system) and the optimum is unique; the point is
+        put on the canonical working set (``canonical_only``), else ``None``.
+        """
+        if not self.unique or (not self.dense and self.schur() is None):
+            return None
+        empty = np.zeros(self.rows - self.n_eq, dtype=bool)
+        return self.iterate(b, empty, canonical_only=True, max_iter=COLD_ITERATIONS)
 
     def kkt_block(self, idx: IntArray) -> sp.csc_matrix:
         """Return the principal submatrix of the full KKT matrix on ``idx`` (ascending), as CSC.

@@ -258,7 +258,42 @@ def test_a_large_player_is_hot_started_from_its_last_working_set(paper_config: C
         assert b.iterations > 0 and a.polished and b.polished
         np.testing.assert_array_equal(a.u, b.u)
         np.testing.assert_array_equal(a.x, b.x)
-    assert n_hot >= 25  # of 50 solves (measured: 49)
+    assert n_hot >= 25  # of 50 solves (measured: 50, the first from the empty set)
+
+
+@pytest.mark.parametrize("nodes", [tuple(range(16)), (0, 1, 2, 4, 5, 6, 8, 9)])
+def test_a_first_solve_on_the_interior_point_route_needs_no_interior_point(
+    paper_config: Config, nodes: tuple[int, ...], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A fresh player's first solve starts the iterations from the empty working set.
+
+    They land (0 iterations: Clarabel is not called) on the canonical set, with the
+    bits of the reference route's polished Clarabel point; where they decline, the
+    player solves with Clarabel and gets the same bits.
+    """
+    c = paper_config
+    net = network_from_config(c)
+    args = (net, nodes, c.horizon, c.state_weight, c.input_weight, c.setpoint)
+    states = [s[list(nodes)] for s in _cen_states(c)[::10]]
+    for x0 in states:
+        fresh, ref = PlayerMPC(*args), PlayerMPC(*args, active_set=False)
+        assert fresh._compiled.activeset is None  # the interior-point route
+        a, b = fresh.solve(x0), ref.solve(x0)
+        assert a.iterations == 0 and b.iterations > 0 and a.polished and b.polished
+        np.testing.assert_array_equal(a.u, b.u)
+        np.testing.assert_array_equal(a.x, b.x)
+    declined = PlayerMPC(*args)
+    polisher = declined._compiled.polisher
+    assert polisher is not None
+    iterate = polisher.iterate
+
+    def decline_starts(b: np.ndarray, active: np.ndarray, **kw: Any) -> Any:
+        return None if kw.get("canonical_only") else iterate(b, active, **kw)
+
+    monkeypatch.setattr(polisher, "iterate", decline_starts)
+    d, b = declined.solve(states[0]), PlayerMPC(*args, active_set=False).solve(states[0])
+    assert d.iterations > 0 and d.polished  # Clarabel solved, then the polish
+    np.testing.assert_array_equal(d.u, b.u)
 
 
 @pytest.mark.parametrize("seed", range(5))
