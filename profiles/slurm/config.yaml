@@ -77,7 +77,8 @@ set-resources:
 #                  unconnected parts)
 #   sweep:         5 chunks of the robustness sweep per SLURM job (~5 min: in the
 #                  laptop run a point took 4.3 CPU-s, a chunk of 10 points 36-320 s
-#                  of wall time at load ~5 on 2 cores)
+#                  of wall time at load ~5 on 2 cores); the design they read is drawn
+#                  once on the submit host (sweep_design is a local rule)
 #   sweep_report:  the merge of the chunks, the analysis notebook and (laptop) its
 #                  README block, 1 SLURM job
 groups:

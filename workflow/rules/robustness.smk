@@ -27,6 +27,12 @@
 SWEEP_CODE = code("*.py", "robustness", "claims")
 
 
+# On a cluster the design is drawn on the submit host: a second of CPU, not worth a job
+# in the queue ahead of the chunks.
+localrules:
+    sweep_design,
+
+
 rule sweep_design:
     """The space's design, drawn once: a chunk reads it rather than importing SALib (0.6 CPU-s)."""
     input:
