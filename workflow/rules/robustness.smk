@@ -41,7 +41,8 @@ rule sweep_design:
     output:
         f"{SWEEP_DIR}/chunks/design.json",
     log:
-        f"{SWEEP_DIR}/chunks/design.log",
+        # not beside the chunks' logs, which count the chunks started
+        "results/logs/sweep_design_{preset}.log",
     params:
         python=PY,
     wildcard_constraints:
