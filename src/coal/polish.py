@@ -57,7 +57,7 @@ DENSE_KKT = 64
 OPERATOR_SIZE = DENSE_KKT
 
 #: Largest half-bandwidth of the equality rows' Schur complement (:class:`_Schur`) that
-#: is factorised as a band; wider ones (the dense rows of a very large CEN) keep the
+#: is factorised as a band; wider ones (CEN on the 16 x 16 grid and larger) keep the
 #: sparse LU of the whole reduced KKT system.
 SCHUR_BANDWIDTH = 64
 
@@ -264,9 +264,9 @@ class _Schur:
     ``1 / P`` on the free variables and 0 on the fixed ones. ``S``'s pattern is the same
     for every working set, and in the chain's time-major row order it is a band about as
     wide as the player has nodes, so LAPACK's banded Cholesky (``dpbtrf``) factorises it
-    in ``O(rows * width^2)``: measured 20x cheaper than SuperLU on the whole reduced system
-    for the players of the 4 x 4 grid. The entries of the band are linear in ``w``: one
-    sparse map, built once per polisher.
+    in ``O(rows * width^2)``: in a laptop sweep chunk a working set's set-up went from
+    3.5 ms (mostly SuperLU on the whole reduced system) to 0.37 ms on average. The entries
+    of the band are linear in ``w``: one sparse map, built once per polisher.
     """
 
     def __init__(self, A: sp.csr_matrix, rows: IntArray) -> None:
