@@ -78,6 +78,7 @@ _DAQP_INF = 1e30
 # Reductions as ufuncs: the ndarray methods add a Python-level call (~0.5 us) per use,
 # about a fifth of a small player's hot-started solve.
 _max, _min, _any = np.maximum.reduce, np.minimum.reduce, np.logical_or.reduce
+_nonzero = np.count_nonzero  # a plain C call: a third of a reduction's cost on a small mask
 
 
 def condensable(qp: QPData, u_col: int | None) -> bool:
@@ -246,6 +247,23 @@ class _SetMap:
     coef_on: FloatArray | None = None
     stat: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of stationarity
     eq: tuple[float, float] = (np.inf, np.inf)  # (rho, r) of the equality rows
+    # Where [u; lam] is consistent with the set to EXACT_TOL: low <= ul <= high
+    # (:meth:`ActiveSetSolver._violations` at that tolerance, one comparison a side).
+    low: FloatArray | None = None
+    high: FloatArray | None = None
+    # The bound rows' KKT terms wherever ul is consistent: primal and dual feasibility
+    # at most `primal` and `dual`, complementarity at most comp[0] * max|x0| + comp[1].
+    primal: float = np.inf
+    dual: float = np.inf
+    comp: tuple[float, float] = (np.inf, np.inf)
+
+    def consistent(self, ul: FloatArray) -> bool:
+        """Whether ``ul`` passes :meth:`ActiveSetSolver._violations` at EXACT_TOL.
+
+        The same test, in two comparisons (the limits are built with the full map).
+        """
+        assert self.low is not None and self.high is not None
+        return not (_nonzero(ul < self.low) or _nonzero(ul > self.high))
 
     @property
     def Ux(self) -> FloatArray:
@@ -493,7 +511,11 @@ class ActiveSetSolver:
         return Workspace(model)
 
     def solve(
-        self, ws: Workspace, x0: FloatArray, b: FloatArray, start: WorkingSet | None = None
+        self,
+        ws: Workspace,
+        x0: FloatArray,
+        b: FloatArray | None = None,
+        start: WorkingSet | None = None,
     ) -> tuple[FloatArray, int] | None:
         """Solve from initial state ``x0`` (right-hand side ``b = b(x0)``) with ``ws``.
 
@@ -508,7 +530,8 @@ class ActiveSetSolver:
         ws
             The player's workspace (:meth:`new_model`).
         x0, b
-            The player's initial state and the QP's right-hand side for it.
+            The player's initial state and the QP's right-hand side for it (``None``:
+            computed if the certificate needs it; it usually does not).
         start
             A working set to start DAQP from instead (DAQP flags: 0 inactive, 1 upper
             bound active, 3 lower bound active).
@@ -526,9 +549,13 @@ class ActiveSetSolver:
             ul = last.UL @ x0 + last.ul0
             # EXACT_TOL <= eps_d below: consistent to it, the set is consistent to eps_d
             # too, and the linear term f is needed only if DAQP runs.
-            wrong, below, above = self._violations(last, ul, EXACT_TOL)
-            if not (_any(wrong) or _any(below) or _any(above)):
-                z, margin = self._certify(last, x0, b, ul)
+            if last.low is not None:
+                consistent = last.consistent(ul)
+            else:
+                wrong, below, above = self._violations(last, ul, EXACT_TOL)
+                consistent = not (_any(wrong) or _any(below) or _any(above))
+            if consistent:
+                z, margin = self._certify(last, x0, b, ul, consistent=True)
                 if margin <= POLISH_TOL:
                     return z, 0
         f = self.F @ x0 + self.f0
@@ -583,9 +610,54 @@ class ActiveSetSolver:
         R = self.p_diag[:, None] * Z + np.outer(qp.c, one) + np.asarray(self._AT @ Y)
         maps.coef_on = np.where(on, bd.coef, np.inf)
         maps.stat, maps.eq = _bound(R), _bound(S[:n_eq])
+        self._sign_bounds(maps, on, Lam)
+
+    def _sign_bounds(self, maps: _SetMap, on: NDArray[np.bool_], Lam: FloatArray) -> None:
+        """Bound the bound rows' KKT terms wherever ``[u; lam]`` is consistent with the set.
+
+        Consistent to :data:`~coal.polish.EXACT_TOL` means ``low <= [u; lam] <= high``
+        (the limits are stored here). A flow on a bound is exactly at it, so its rows'
+        slacks are constants, computed here as the certificate computes them; a free
+        flow is within its limits, so a slack is at least ``-|coef| (bound - limit)``
+        less rounding; an active row's multiplier ``lam / coef`` is at least
+        ``-EXACT_TOL / |coef|``; complementarity is zero off the active rows and, on
+        them, the constant slack times ``|lam| / |coef|``, with ``|lam|`` bounded by its
+        map. The rounding terms are counted twice over, and all of it is at most
+        about ``1e-11``, far below :data:`~coal.polish.POLISH_TOL`.
+        """
+        bd, eps = self.bounds, np.finfo(float).eps
+        fixed = maps.at_lo | maps.at_hi
+        maps.low = np.concatenate([maps.lo_free, np.where(maps.at_hi, -EXACT_TOL, -np.inf)])
+        maps.high = np.concatenate([maps.hi_free, np.where(maps.at_lo, EXACT_TOL, np.inf)])
+        u_fixed = np.where(maps.at_lo, self.lo, self.hi)
+        s_fixed = self._b_in - bd.coef * u_fixed[bd.var]  # the certificate's own arithmetic
+        row_fixed = fixed[bd.var]
+        limit = np.where(bd.upper, self._hi_p[bd.var], self._lo_p[bd.var])
+        bound = np.where(bd.upper, self.hi[bd.var], self.lo[bd.var])
+        a = np.abs(bd.coef)
+        s_free = a * (np.abs(bound - limit) + 2 * eps * np.abs(bound)) + 8 * eps * np.abs(
+            self._b_in
+        )
+        primal = np.where(row_fixed, -np.minimum(s_fixed, 0.0), 2 * s_free)
+        dual = np.where(on, 2 * EXACT_TOL / a, 0.0)
+        maps.primal = float(_max(primal, initial=0.0))
+        maps.dual = float(_max(dual, initial=0.0))
+        # |lam_j| <= sum_k |Lam_jk| |x0_k| + |lam0_j|, up to the map's rounding (the factor).
+        rho_lam = np.abs(Lam[:, :-1]).sum(axis=1)[bd.var]
+        r_lam = np.abs(Lam[:, -1])[bd.var]
+        weight = np.where(on, np.abs(s_fixed) / a, 0.0) * (1.0 + 1e-10)
+        maps.comp = (
+            float(_max(weight * rho_lam, initial=0.0)),
+            float(_max(weight * r_lam, initial=0.0)),
+        )
 
     def _certify(
-        self, maps: _SetMap, x0: FloatArray, b: FloatArray, ul: FloatArray
+        self,
+        maps: _SetMap,
+        x0: FloatArray,
+        b: FloatArray | None,
+        ul: FloatArray,
+        consistent: bool = False,
     ) -> tuple[FloatArray, float]:
         """Return the point ``z`` on a working set at ``x0`` and its KKT violation.
 
@@ -601,6 +673,12 @@ class ActiveSetSolver:
         is) it is returned as the margin, and the scales are computed only otherwise;
         where the scaled bound fails too, the direct check decides. A point is thus
         accepted exactly when the direct check passes, on any use of its set.
+
+        ``consistent``: the caller found ``ul`` consistent with the set to
+        :data:`~coal.polish.EXACT_TOL`; then the sign conditions are bounded by
+        constants of the set (:meth:`_sign_bounds`) before they are computed. ``b``
+        (``None``: computed here when needed) enters only the direct check and the
+        scales.
         """
         nu, bd = self.nu, self.bounds
         u = ul[:nu]
@@ -608,14 +686,19 @@ class ActiveSetSolver:
         maps.uses += 1
         if maps.coef_on is None:
             if maps.uses == 1:
-                return z, self._kkt_at(maps, z, ul, b)
+                return z, self._kkt_at(maps, z, ul, self.qp.b(x0) if b is None else b)
             self._full_map(maps)
         assert maps.coef_on is not None
-        s_in = self._b_in - bd.coef * u[bd.var]
-        y_in = ul[nu:][bd.var] / maps.coef_on
         x_max = float(_max(np.abs(x0), initial=0.0))
         stat = maps.stat[0] * x_max + maps.stat[1]
         eq = maps.eq[0] * x_max + maps.eq[1]
+        if consistent:
+            comp = maps.comp[0] * x_max + maps.comp[1]
+            bound = max(stat, eq, maps.primal, maps.dual, comp)
+            if bound <= POLISH_TOL:  # False for a NaN state: the checks below run
+                return z, bound
+        s_in = self._b_in - bd.coef * u[bd.var]
+        y_in = ul[nu:][bd.var] / maps.coef_on
         primal = -float(_min(s_in, initial=0.0))
         dual = -float(_min(y_in, initial=0.0))
         comp = float(_max(np.abs(s_in * y_in), initial=0.0))
@@ -623,6 +706,8 @@ class ActiveSetSolver:
         if bound <= POLISH_TOL:
             return z, bound
         scale_c = 1.0 + max(float(_max(np.abs(self.p_diag * z))), self._c_max)
+        if b is None:
+            b = self.qp.b(x0)
         scale_b = 1.0 + float(_max(np.abs(b), initial=0.0))
         scaled = max(
             stat / scale_c, eq / scale_b, primal / scale_b, dual / scale_c,

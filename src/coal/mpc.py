@@ -439,15 +439,15 @@ class PlayerMPC:
         """
         compiled = self._compiled
         x0 = np.asarray(x0, dtype=float)
-        b = compiled.qp.b(x0)
         if compiled.activeset is not None:
             if self._daqp is None:
                 self._daqp = compiled.activeset.new_model()
-            out = compiled.activeset.solve(self._daqp, x0, b)
+            out = compiled.activeset.solve(self._daqp, x0)  # b only if its checks need it
             if out is not None:
                 self.n_solves += 1
                 return self._unpack(out[0], out[1], True)
             self._daqp = None  # not certified: a fresh workspace (cold start) next time
+        b = compiled.qp.b(x0)
         polisher = compiled.polisher
         if self.active_set and polisher is not None and polisher.unique:
             # Certified from the last working set, or on a first solve from the empty
@@ -504,12 +504,14 @@ class PlayerMPC:
             node_cost = node_cost + np.bincount(
                 self._flow_node, weights=self.input_weight * _sum(u * u, axis=1), minlength=len(x)
             )
+        # One node: the sum is its one term (add.reduce copies it), without the reduction.
+        cost = float(node_cost[0]) if node_cost.size == 1 else float(_sum(node_cost))
         return MPCSolution(
             nodes=self.nodes,
             flows=self.flows,
             x=x,
             u=u,
-            cost=float(_sum(node_cost)),
+            cost=cost,
             node_cost=node_cost,
             iterations=iterations,
             polished=polished,

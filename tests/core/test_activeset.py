@@ -9,16 +9,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from coal import Config, simulate
 from coal.activeset import ActiveSetSolver, blocked_matmul, condensable
 from coal.mpc import PlayerMPC
 from coal.network import FlowNetwork, grid_network
-from coal.polish import POLISH_TOL, kkt_violation
+from coal.polish import EXACT_TOL, POLISH_TOL, kkt_violation
 from coal.qp import build_qp
 from coal.simulate import ControllerBank, network_from_config
 
@@ -200,6 +202,144 @@ def test_loose_residual_bounds_defer_to_the_direct_check() -> None:
     maps.stat = (1.0, 1.0)  # bounds far looser than POLISH_TOL
     z, margin = solver._certify(maps, high, b, ul)
     assert margin == solver._kkt_at(maps, z, ul, b) <= POLISH_TOL
+
+
+def _certified_set(seed: int) -> tuple[ActiveSetSolver, Any, np.ndarray]:
+    """A random player solved once, and the map of its certified working set, fully built.
+
+    Odd seeds scale each bound row by a random factor (the same QP): then a flow on its
+    bound leaves a rounding-level slack ``b - coef (b / coef)``, as a cvxpy compilation
+    may, so complementarity is not identically zero on the active rows.
+    """
+    A_p, B_p, upper, Np, q, r, xbar, x0 = _random_player(200 + seed)
+    qp, _, u_col = build_qp(A_p, B_p, upper, Np, q, r, xbar)
+    assert u_col is not None
+    if seed % 2:
+        rng = np.random.default_rng(seed)
+        row = np.ones(qp.b0.size)
+        row[qp.n_zero :] = rng.uniform(0.1, 10.0, qp.n_nonneg)
+        qp = dataclasses.replace(
+            qp, A=sp.csc_matrix(sp.diags(row) @ qp.A), b0=row * qp.b0, Bx=row[:, None] * qp.Bx
+        )
+    solver = ActiveSetSolver(qp, u_col)
+    ws = solver.new_model()
+    assert solver.solve(ws, x0) is not None and ws.last is not None
+    solver._full_map(ws.last)
+    return solver, ws.last, x0
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_consistency_limits_are_the_violations_test(seed: int) -> None:
+    """``low <= [u; lam] <= high`` is :meth:`_violations` at EXACT_TOL, to the last bit.
+
+    Entries are put exactly on each limit and one step of a float either side of it,
+    so a strict comparison written as a loose one (or a limit on the wrong side) fails.
+    """
+    solver, maps, x0 = _certified_set(seed)
+    assert maps.low is not None and maps.high is not None
+    rng = np.random.default_rng(seed)
+    base = maps.UL @ x0 + maps.ul0
+    limits = np.concatenate([maps.low, maps.high])
+    finite = np.flatnonzero(np.isfinite(limits))
+    assert finite.size  # every random player has bound flows
+    for _ in range(60):
+        ul = base.copy()
+        for k in rng.choice(finite, size=min(3, finite.size), replace=False):
+            at = limits[k]
+            ul[k % ul.size] = rng.choice([at, np.nextafter(at, -np.inf), np.nextafter(at, np.inf)])
+        wrong, below, above = solver._violations(maps, ul, EXACT_TOL)
+        assert maps.consistent(ul) == (not (wrong.any() or below.any() or above.any()))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_sign_bounds_bound_the_direct_terms_where_the_set_is_consistent(seed: int) -> None:
+    """Where ``[u; lam]`` is consistent with the set, the set's constant bounds hold the
+    bound rows' primal, dual and complementarity terms as the certificate computes them,
+    and the fast margin bounds the direct KKT check; a free flow pushed below its bound
+    (inconsistent) breaks the primal bound, which is why the bound asks for consistency.
+    """
+    solver, maps, x0 = _certified_set(seed)
+    bd, nu = solver.bounds, solver.nu
+    rng = np.random.default_rng(seed)
+    checked = 0
+    for scale in rng.uniform(0.9, 1.1, 40):
+        x = x0 * scale
+        ul = maps.UL @ x + maps.ul0
+        if not maps.consistent(ul):
+            continue
+        checked += 1
+        s_in = solver._b_in - bd.coef * ul[:nu][bd.var]
+        y_in = ul[nu:][bd.var] / maps.coef_on
+        assert -min(s_in.min(), 0.0) <= maps.primal and -min(y_in.min(), 0.0) <= maps.dual
+        x_max = float(np.abs(x).max())
+        assert np.abs(s_in * y_in).max() <= maps.comp[0] * x_max + maps.comp[1]
+        b = solver.qp.b(x)
+        z, margin = solver._certify(maps, x, b, ul, consistent=True)
+        assert solver._kkt_at(maps, z, ul, b) <= max(margin, 1e-15)
+        np.testing.assert_array_equal(z, solver._certify(maps, x, b, ul)[0])
+    assert checked >= 5
+    # The extreme consistent point: every free flow on a limit, every active multiplier
+    # at EXACT_TOL of the wrong sign. The bounds must still hold there.
+    ul = maps.UL @ x0 + maps.ul0
+    edge = np.where(rng.random(ul.size) < 0.5, maps.low, maps.high)
+    ul = np.where(np.isfinite(edge), edge, ul)
+    assert maps.consistent(ul)
+    s_in = solver._b_in - bd.coef * ul[:nu][bd.var]
+    y_in = ul[nu:][bd.var] / maps.coef_on
+    assert -min(s_in.min(), 0.0) <= maps.primal and -min(y_in.min(), 0.0) <= maps.dual
+    free = np.flatnonzero(~(maps.at_lo | maps.at_hi) & np.isfinite(solver.lo))
+    if free.size:  # a consistent point's bound, broken off the set
+        ul = maps.UL @ x0 + maps.ul0
+        ul[free[0]] = solver.lo[free[0]] - 1e-6
+        s_in = solver._b_in - bd.coef * ul[:nu][bd.var]
+        assert -s_in.min() > maps.primal
+
+
+def test_the_complementarity_bound_holds_where_a_bound_flow_leaves_a_slack() -> None:
+    """With its upper-bound rows written ``49 u <= 1`` (``1 - 49 (1 / 49) != 0``), a flow
+    on its bound leaves a rounding-level slack, and complementarity on the active rows is
+    ``slack * |lam| / 49``: the set's bound must hold it at every consistent state."""
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1), 4, 10.0, 1.0, 0.5)
+    qp, u_col = mpc.qp, mpc._compiled.u_col
+    assert u_col is not None
+    upper = np.zeros(qp.b0.size, dtype=bool)
+    upper[qp.n_zero :] = qp.b0[qp.n_zero :] > 0  # the rows u <= u_max
+    assert 1.0 - 49.0 * (1.0 / 49.0) != 0.0
+    scaled = dataclasses.replace(
+        qp,
+        A=sp.csc_matrix(sp.diags(np.where(upper, 49.0, 1.0)) @ qp.A),
+        b0=np.where(upper, 1.0, qp.b0),
+    )
+    solver = ActiveSetSolver(scaled, u_col)
+    ws = solver.new_model()
+    high = np.array([0.9, 0.8])
+    assert solver.solve(ws, high) is not None and ws.last is not None
+    maps = ws.last
+    solver._full_map(maps)
+    assert maps.comp[0] + maps.comp[1] > 0  # some active row has a nonzero slack
+    bd, nu, worst = solver.bounds, solver.nu, 0.0
+    for x0 in high * np.linspace(0.98, 1.02, 21)[:, None]:
+        ul = maps.UL @ x0 + maps.ul0
+        if maps.consistent(ul):
+            s_in = solver._b_in - bd.coef * ul[:nu][bd.var]
+            comp = np.abs(s_in * (ul[nu:][bd.var] / maps.coef_on)).max()
+            assert comp <= maps.comp[0] * np.abs(x0).max() + maps.comp[1]
+            worst = max(worst, comp)
+    assert worst > 0  # the bound was tested against a nonzero term
+
+
+def test_loose_sign_bounds_defer_to_the_computed_terms() -> None:
+    """A set's sign bounds that fail defer to the terms computed at the point (and those
+    to the direct check), so whether a point is accepted never depends on them."""
+    solver, maps, x0 = _certified_set(0)
+    ul = maps.UL @ x0 + maps.ul0
+    b = solver.qp.b(x0)
+    z_fast, fast = solver._certify(maps, x0, b, ul, consistent=True)
+    maps.primal = 1.0  # far looser than POLISH_TOL
+    z, margin = solver._certify(maps, x0, None, ul, consistent=True)
+    assert fast <= POLISH_TOL and margin <= POLISH_TOL and margin != 1.0
+    np.testing.assert_array_equal(z, z_fast)
 
 
 def test_only_box_constrained_mpc_qps_condense() -> None:
