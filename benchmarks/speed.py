@@ -10,21 +10,23 @@
 Sections: per-solve CPU by player size on the states one COO(b) run really
 visits; a sequential-pairing and a random-pairing (10 seeds) sweep point and one
 ``coal run --scheme coo --cost b`` as whole processes (CPU and wall); the peak RSS
-of a laptop sweep chunk; the scaling of CEN, DEC and COO(b) with the grid (time
+of a laptop sweep chunk; the whole laptop sweep, chunked as the workflow runs it, wall
+and CPU; the scaling of CEN, DEC and COO(b) with the grid (time
 per step, log-log exponent, peak RSS, plot). Old and new are interleaved, so
 machine load hits both alike; every figure is a median. The report goes to
 ``benchmarks/results/speed/`` (git-ignored: it differs on every run);
 ``benchmarks/results/speed_snapshot.md`` is one such report, kept as a
 measurement snapshot.
 
-Usage: ``python benchmarks/speed.py [--quick] [--out DIR] [--no-scaling] [--max-grid G]``
-(the scaling study runs the 4x4 to 32x32 grids; ``--max-grid 16`` leaves out 32x32's
-minute).
+Usage: ``python benchmarks/speed.py [--quick] [--out DIR] [--no-scaling] [--max-grid G]
+[--no-whole-sweep]`` (the scaling study runs the 4x4 to 32x32 grids; ``--max-grid 16``
+leaves out 32x32's minute; the whole laptop sweep, old then new, takes about 10 minutes).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import subprocess
@@ -137,6 +139,55 @@ def sweep_points(space: Path) -> dict[str, int]:
     for i, p in enumerate(points):
         out.setdefault(str(p.get("pairing", base["pairing"])), i)
     return {k: out[k] for k in ("sequential", "random") if k in out}
+
+
+#: A sweep row's columns that the solves decide (the costs of Table I's schemes at the point).
+SOLVED_COLUMNS = ("point", "cen", "dec", "coo_a", "coo_b", "coo_a_std", "coo_b_std", "status")
+
+
+def whole_sweep(
+    space: Path, old: Path, design: Path, tmp: Path, chunk: int, jobs: int
+) -> dict[str, Any]:
+    """The whole sweep of ``space`` as the workflow runs it, old source then new.
+
+    Chunks of ``chunk`` points (``sweep_chunk_size``), ``jobs`` processes at a time (as
+    ``snakemake -j2``), each a ``coal sweep`` process; the new side reads the design
+    drawn once (rule ``sweep_design``), the old source draws its own in every chunk, as it
+    did. Wall time is the whole sweep's, CPU the sum over its processes, peak RSS the
+    largest chunk's. ``identical``: whether the two sides give the same accumulated
+    costs at every point, as written (:data:`SOLVED_COLUMNS`; the claim margins were
+    redefined since the baseline, and ``runtime_s`` is a timing).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from coal.study.robustness.space import load_space
+
+    n = len(load_space(space).points())
+    out: dict[str, Any] = {"points": n, "chunk": chunk, "jobs": jobs}
+    texts = {}
+    for side, path in (("old", old), ("new", None)):
+        cmds = []
+        for a in range(0, n, chunk):
+            cmd = [*COAL, "sweep", "--space", str(space), "--no-progress"]
+            cmd += ["--points", f"{a}:{min(a + chunk, n)}", "--out", str(tmp / f"{side}-{a}.csv")]
+            cmds.append(cmd + (["--design", str(design)] if path is None else []))
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(jobs) as pool:
+            runs = list(pool.map(lambda c, p=path: measure(c, p), cmds))
+        out[side] = {
+            "wall_s": time.perf_counter() - t0,
+            "cpu_s": sum(r["cpu_s"] for r in runs),
+            "peak_rss_mib": max(r["peak_rss_mib"] for r in runs),
+        }
+        texts[side] = [
+            [[row[k] for k in SOLVED_COLUMNS] for row in csv.DictReader(f.open())]
+            for f in (tmp / f"{side}-{a}.csv" for a in range(0, n, chunk))
+        ]
+    out["identical"] = texts["old"] == texts["new"]
+    out["cpu_ratio"] = out["new"]["cpu_s"] / out["old"]["cpu_s"]
+    out["wall_ratio"] = out["new"]["wall_s"] / out["old"]["wall_s"]
+    out["rss_ratio"] = out["new"]["peak_rss_mib"] / out["old"]["peak_rss_mib"]
+    return out
 
 
 def sweep_point_solvers(space_path: Path, index: int, repeats: int) -> dict[str, Any]:
@@ -461,6 +512,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--no-scaling", action="store_true")
     parser.add_argument(
+        "--no-whole-sweep",
+        action="store_true",
+        help="leave out the whole laptop sweep, old then new (about 10 minutes on 2 cores)",
+    )
+    parser.add_argument(
         "--max-grid",
         type=int,
         default=32,
@@ -539,6 +595,15 @@ def main(argv: list[str] | None = None) -> int:
         r["processes"][f"laptop sweep chunk (points 0:{chunk})"] = old_vs_new(
             first, old, 1, [*first, "--design", str(design)]
         )
+        if not args.no_whole_sweep:
+            print(f"[speed] the whole {space.stem} sweep, old then new ...", flush=True)
+            whole = whole_sweep(space, old, design, tmp, chunk, jobs=2)
+            same = "yes" if whole["identical"] else "NO"
+            name = (
+                f"the whole {space.stem} sweep ({whole['points']} points, chunks of {chunk}, "
+                f"{whole['jobs']} at a time; costs identical: {same})"
+            )
+            r["processes"][name] = whole
     if not args.no_scaling:
         grids = [g for g in ([4, 8] if quick else [4, 8, 16, 32]) if g <= args.max_grid]
         # fewer steps on the large grids: CEN takes ~0.8 s per step on 16x16, ~11 s on 32x32
