@@ -81,6 +81,11 @@ _max, _min, _any = np.maximum.reduce, np.minimum.reduce, np.logical_or.reduce
 _nonzero = np.count_nonzero  # a plain C call: a third of a reduction's cost on a small mask
 
 
+def _finite(bound: float) -> float:
+    """``bound``, or ``inf`` if it is not finite (NaN included)."""
+    return bound if np.isfinite(bound) else np.inf
+
+
 def condensable(qp: QPData, u_col: int | None) -> bool:
     """Whether the QP condenses to a box-constrained QP in the flows.
 
@@ -640,15 +645,17 @@ class ActiveSetSolver:
         )
         primal = np.where(row_fixed, -np.minimum(s_fixed, 0.0), 2 * s_free)
         dual = np.where(on, 2 * EXACT_TOL / a, 0.0)
-        maps.primal = float(_max(primal, initial=0.0))
-        maps.dual = float(_max(dual, initial=0.0))
+        # A bound that is not finite (an infinite right-hand side: inf * 0) is no bound:
+        # inf, so the terms are computed (Python's max would drop a NaN argument).
+        maps.primal = _finite(float(_max(primal, initial=0.0)))
+        maps.dual = _finite(float(_max(dual, initial=0.0)))
         # |lam_j| <= sum_k |Lam_jk| |x0_k| + |lam0_j|, up to the map's rounding (the factor).
         rho_lam = np.abs(Lam[:, :-1]).sum(axis=1)[bd.var]
         r_lam = np.abs(Lam[:, -1])[bd.var]
         weight = np.where(on, np.abs(s_fixed) / a, 0.0) * (1.0 + 1e-10)
         maps.comp = (
-            float(_max(weight * rho_lam, initial=0.0)),
-            float(_max(weight * r_lam, initial=0.0)),
+            _finite(float(_max(weight * rho_lam, initial=0.0))),
+            _finite(float(_max(weight * r_lam, initial=0.0))),
         )
 
     def _certify(

@@ -207,9 +207,10 @@ def test_loose_residual_bounds_defer_to_the_direct_check() -> None:
 def _certified_set(seed: int) -> tuple[ActiveSetSolver, Any, np.ndarray]:
     """A random player solved once, and the map of its certified working set, fully built.
 
-    Odd seeds scale each bound row by a random factor (the same QP): then a flow on its
-    bound leaves a rounding-level slack ``b - coef (b / coef)``, as a cvxpy compilation
-    may, so complementarity is not identically zero on the active rows.
+    Odd seeds scale each bound row by a random factor (the same QP, rows with
+    coefficients other than +-1). A nonzero complementarity term needs a slack that
+    rounds, which these players do not leave (their active rows are mostly ``u >= 0``):
+    that case is :func:`test_the_complementarity_bound_holds_where_a_bound_flow_leaves_a_slack`.
     """
     A_p, B_p, upper, Np, q, r, xbar, x0 = _random_player(200 + seed)
     qp, _, u_col = build_qp(A_p, B_p, upper, Np, q, r, xbar)
@@ -275,8 +276,13 @@ def test_the_sign_bounds_bound_the_direct_terms_where_the_set_is_consistent(seed
         assert np.abs(s_in * y_in).max() <= maps.comp[0] * x_max + maps.comp[1]
         b = solver.qp.b(x)
         z, margin = solver._certify(maps, x, b, ul, consistent=True)
-        assert solver._kkt_at(maps, z, ul, b) <= max(margin, 1e-15)
-        np.testing.assert_array_equal(z, solver._certify(maps, x, b, ul)[0])
+        assert margin == max(maps.stat[0] * x_max + maps.stat[1], maps.eq[0] * x_max +
+                             maps.eq[1], maps.primal, maps.dual, maps.comp[0] * x_max +
+                             maps.comp[1])  # the set's constants decided
+        assert solver._kkt_at(maps, z, ul, b) <= margin
+        z_old, old = solver._certify(maps, x, b, ul)  # the terms computed at the point
+        assert (old <= POLISH_TOL) == (margin <= POLISH_TOL)
+        np.testing.assert_array_equal(z, z_old)
     assert checked >= 5
     # The extreme consistent point: every free flow on a limit, every active multiplier
     # at EXACT_TOL of the wrong sign. The bounds must still hold there.
@@ -287,7 +293,7 @@ def test_the_sign_bounds_bound_the_direct_terms_where_the_set_is_consistent(seed
     s_in = solver._b_in - bd.coef * ul[:nu][bd.var]
     y_in = ul[nu:][bd.var] / maps.coef_on
     assert -min(s_in.min(), 0.0) <= maps.primal and -min(y_in.min(), 0.0) <= maps.dual
-    free = np.flatnonzero(~(maps.at_lo | maps.at_hi) & np.isfinite(solver.lo))
+    free = np.flatnonzero(~(maps.at_lo | maps.at_hi) & (solver.lo > -1e30))  # DAQP's inf
     if free.size:  # a consistent point's bound, broken off the set
         ul = maps.UL @ x0 + maps.ul0
         ul[free[0]] = solver.lo[free[0]] - 1e-6
@@ -327,6 +333,42 @@ def test_the_complementarity_bound_holds_where_a_bound_flow_leaves_a_slack() -> 
             assert comp <= maps.comp[0] * np.abs(x0).max() + maps.comp[1]
             worst = max(worst, comp)
     assert worst > 0  # the bound was tested against a nonzero term
+
+
+def test_a_bound_that_is_not_finite_is_no_bound() -> None:
+    """A NaN or infinite sign bound (an infinite right-hand side times a zero) becomes inf,
+    so the terms are computed: Python's max would drop a NaN that is not its first
+    argument and accept without them."""
+    solver, maps, x0 = _certified_set(0)
+    bd = solver.bounds
+    on = np.where(bd.upper, maps.at_hi[bd.var], maps.at_lo[bd.var])
+    Lam = np.full((solver.nu, x0.size + 1), np.nan)
+    solver._sign_bounds(maps, on, Lam)
+    assert maps.comp == (np.inf, np.inf) or not on.any()
+    assert np.isfinite(maps.primal) and np.isfinite(maps.dual)
+    ul = maps.UL @ x0 + maps.ul0
+    _, margin = solver._certify(maps, x0, None, ul, consistent=True)
+    assert np.isfinite(margin) and margin <= POLISH_TOL  # decided by the computed terms
+
+
+def test_the_right_hand_side_is_optional_and_changes_no_bit() -> None:
+    """``solve(ws, x0)`` computes ``b`` only where a check needs it: over a closed loop it
+    returns the same points and iterations as with ``b`` given."""
+    net = grid_network(3, 1.0, input_max=0.3, source_max=0.1)
+    mpc = PlayerMPC(net, (0, 1, 3), 6, 10.0, 1.0, 0.5)
+    solver = mpc._compiled.activeset
+    assert solver is not None
+    lazy, given = solver.new_model(), solver.new_model()
+    x0, reused = np.array([0.9, 0.8, 0.2]), 0
+    for _ in range(30):
+        a, b = solver.solve(lazy, x0), solver.solve(given, x0, mpc.qp.b(x0))
+        assert a is not None and b is not None
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
+        reused += a[1] == 0
+        u_col = mpc._compiled.u_col
+        x0 = mpc.A_p @ x0 + mpc.B_p @ a[0][u_col : u_col + len(mpc.flows)]  # the first move
+    assert reused >= 10  # most solves came from the last working set
 
 
 def test_loose_sign_bounds_defer_to_the_computed_terms() -> None:
