@@ -154,9 +154,9 @@ def whole_sweep(
     ``snakemake -j2``), each a ``coal sweep`` process; the new side reads the design
     drawn once (rule ``sweep_design``), the old source draws its own in every chunk, as it
     did. Wall time is the whole sweep's, CPU the sum over its processes, peak RSS the
-    largest chunk's. ``identical``: whether the two sides give the same accumulated
-    costs at every point, as written (:data:`SOLVED_COLUMNS`; the claim margins were
-    redefined since the baseline, and ``runtime_s`` is a timing).
+    largest chunk's. ``differ``: the points (with their pairing rule) where the two
+    sides' accumulated costs, as written, are not the same (:data:`SOLVED_COLUMNS`; the
+    claim margins were redefined since the baseline, and ``runtime_s`` is a timing).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -164,7 +164,7 @@ def whole_sweep(
 
     n = len(load_space(space).points())
     out: dict[str, Any] = {"points": n, "chunk": chunk, "jobs": jobs}
-    texts = {}
+    texts: dict[str, dict[int, dict[str, str]]] = {}
     for side, path in (("old", old), ("new", None)):
         cmds = []
         for a in range(0, n, chunk):
@@ -179,11 +179,18 @@ def whole_sweep(
             "cpu_s": sum(r["cpu_s"] for r in runs),
             "peak_rss_mib": max(r["peak_rss_mib"] for r in runs),
         }
-        texts[side] = [
-            [[row[k] for k in SOLVED_COLUMNS] for row in csv.DictReader(f.open())]
+        texts[side] = {
+            int(row["point"]): row
             for f in (tmp / f"{side}-{a}.csv" for a in range(0, n, chunk))
-        ]
-    out["identical"] = texts["old"] == texts["new"]
+            for row in csv.DictReader(f.open())
+        }
+    old_rows, new_rows = texts["old"], texts["new"]
+    out["differ"] = [
+        [p, new_rows[p]["pairing"]]
+        for p in sorted(new_rows)
+        if [old_rows.get(p, {}).get(k) for k in SOLVED_COLUMNS]
+        != [new_rows[p][k] for k in SOLVED_COLUMNS]
+    ]
     out["cpu_ratio"] = out["new"]["cpu_s"] / out["old"]["cpu_s"]
     out["wall_ratio"] = out["new"]["wall_s"] / out["old"]["wall_s"]
     out["rss_ratio"] = out["new"]["peak_rss_mib"] / out["old"]["peak_rss_mib"]
@@ -598,10 +605,13 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_whole_sweep:
             print(f"[speed] the whole {space.stem} sweep, old then new ...", flush=True)
             whole = whole_sweep(space, old, design, tmp, chunk, jobs=2)
-            same = "yes" if whole["identical"] else "NO"
+            differ = whole["differ"]
+            same = f"costs identical at {whole['points'] - len(differ)} of {whole['points']}"
+            if differ:
+                same += " points; not at " + ", ".join(f"{p} ({rule})" for p, rule in differ)
             name = (
                 f"the whole {space.stem} sweep ({whole['points']} points, chunks of {chunk}, "
-                f"{whole['jobs']} at a time; costs identical: {same})"
+                f"{whole['jobs']} at a time; {same})"
             )
             r["processes"][name] = whole
     if not args.no_scaling:
