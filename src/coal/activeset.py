@@ -78,7 +78,7 @@ _DAQP_INF = 1e30
 # Reductions as ufuncs: the ndarray methods add a Python-level call (~0.5 us) per use,
 # about a fifth of a small player's hot-started solve.
 _max, _min, _any = np.maximum.reduce, np.minimum.reduce, np.logical_or.reduce
-_nonzero = np.count_nonzero  # a plain C call: a third of a reduction's cost on a small mask
+_nonzero = np.count_nonzero  # about half a reduction's cost on a small mask (measured)
 
 
 def _finite(bound: float) -> float:
