@@ -164,7 +164,7 @@ def whole_sweep(
 
     n = len(load_space(space).points())
     out: dict[str, Any] = {"points": n, "chunk": chunk, "jobs": jobs}
-    texts: dict[str, dict[int, dict[str, str]]] = {}
+    rows: dict[str, dict[int, dict[str, str]]] = {}
     for side, path in (("old", old), ("new", None)):
         cmds = []
         for a in range(0, n, chunk):
@@ -179,12 +179,12 @@ def whole_sweep(
             "cpu_s": sum(r["cpu_s"] for r in runs),
             "peak_rss_mib": max(r["peak_rss_mib"] for r in runs),
         }
-        texts[side] = {
+        rows[side] = {
             int(row["point"]): row
             for f in (tmp / f"{side}-{a}.csv" for a in range(0, n, chunk))
             for row in csv.DictReader(f.open())
         }
-    old_rows, new_rows = texts["old"], texts["new"]
+    old_rows, new_rows = rows["old"], rows["new"]
     out["differ"] = [
         [p, new_rows[p]["pairing"]]
         for p in sorted(new_rows)
@@ -606,9 +606,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[speed] the whole {space.stem} sweep, old then new ...", flush=True)
             whole = whole_sweep(space, old, design, tmp, chunk, jobs=2)
             differ = whole["differ"]
-            same = f"costs identical at {whole['points'] - len(differ)} of {whole['points']}"
+            same = f"costs identical at {whole['points'] - len(differ)} of {whole['points']} points"
             if differ:
-                same += " points; not at " + ", ".join(f"{p} ({rule})" for p, rule in differ)
+                same += "; not at " + ", ".join(f"{p} ({rule})" for p, rule in differ)
             name = (
                 f"the whole {space.stem} sweep ({whole['points']} points, chunks of {chunk}, "
                 f"{whole['jobs']} at a time; {same})"
