@@ -263,6 +263,64 @@ def visited_states(config: Any) -> dict[tuple[int, ...], list[np.ndarray]]:
     return seen
 
 
+class _TimedModel:
+    """A DAQP model whose ``solve`` is timed (a ``daqp.Model``'s attributes are read-only)."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.seconds = 0.0
+
+    def update(self, **kwargs: Any) -> Any:
+        return self.model.update(**kwargs)
+
+    def solve(self) -> Any:
+        t0 = time.process_time()
+        out = self.model.solve()
+        self.seconds += time.process_time() - t0
+        return out
+
+
+def solve_floor(player: Any, states: list[np.ndarray]) -> list[float]:
+    """CPU of the work that fixes the bits of each plan of a fresh active-set player.
+
+    DAQP's solve (its working set is where the plan's set starts) and the build of
+    the exact map of the working set the plan is read from: a plan bit-identical to
+    today's needs at least these two. What comes on top (the set's rounding-level
+    passes, the KKT certificate, the solution's record) is the rest of ``new_us``.
+    A solve on the player's last working set calls neither, and counts 0. Empty if
+    the player is not on the active-set route.
+    """
+    asv = player._compiled.activeset
+    if asv is None:
+        return []
+    built: dict[int, float] = {}
+    on_set, new_model = asv._on_set, asv.new_model
+
+    def timed_on_set(at_lo: Any, at_hi: Any) -> Any:
+        t0 = time.process_time()
+        maps = on_set(at_lo, at_hi)
+        built[id(maps)] = time.process_time() - t0
+        return maps
+
+    def timed_new_model() -> Any:
+        ws = new_model()
+        ws.model = _TimedModel(ws.model)
+        return ws
+
+    asv._on_set, asv.new_model = timed_on_set, timed_new_model
+    out = []
+    for x0 in states:
+        built.clear()
+        if player._daqp is not None:
+            player._daqp.model.seconds = 0.0
+        player.solve(x0)
+        ws = player._daqp
+        if ws is None:  # not certified: the interior-point route solved it
+            continue
+        out.append(ws.model.seconds + built.get(id(ws.last), 0.0))
+    return out
+
+
 def per_solve(config: Any, sizes: list[int], max_states: int) -> list[dict[str, Any]]:
     """Median CPU per solve, old against new, for the most-solved player of each size.
 
@@ -296,6 +354,7 @@ def per_solve(config: Any, sizes: list[int], max_states: int) -> list[dict[str, 
             t_old.append(t1 - t0)
             t_new.append(t2 - t1)
             gap = max(gap, abs(a.cost - b.cost) / max(1.0, abs(a.cost)))
+        floor = solve_floor(PlayerMPC(*args), states)
         route = "active set (DAQP)" if new._compiled.activeset is not None else "Clarabel + polish"
         rows.append(
             {
@@ -308,6 +367,8 @@ def per_solve(config: Any, sizes: list[int], max_states: int) -> list[dict[str, 
                 "ratio": float(np.median(t_new) / np.median(t_old)),
                 "new_route": route,
                 "max_rel_cost_gap": gap,
+                "floor_us": 1e6 * float(np.median(floor)) if floor else None,
+                "floor_ratio": float(np.median(floor) / np.median(t_old)) if floor else None,
             }
         )
     return rows
@@ -413,14 +474,21 @@ def markdown(r: dict[str, Any]) -> str:
         "",
         "## Per solve, by player size (CPU, the states one COO(b) run visits; CEN for 16)",
         "",
-        "| nodes | flow variables | solves | old (µs) | new (µs) | new / old | new route | "
-        "max rel. cost gap |",
-        "|---:|---:|---:|---:|---:|---:|---|---:|",
+        "Floor: on the active-set route, the CPU of DAQP's solve and of the exact map of the "
+        "working set the plan is read from, measured on a third player over the same states "
+        "(a plan bit-identical to the old path's needs at least these; 0 on the player's last "
+        "working set).",
+        "",
+        "| nodes | flow variables | solves | old (µs) | new (µs) | new / old | floor (µs) | "
+        "floor / old | new route | max rel. cost gap |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     for row in r["per_solve"]:
+        floor = row.get("floor_us")
+        fl = "— | —" if floor is None else f"{floor:.0f} | {row['floor_ratio']:.2f}"
         lines.append(
             f"| {row['size']} | {row['flow_variables']} | {row['solves']} | {row['old_us']:.0f} | "
-            f"{row['new_us']:.0f} | {row['ratio']:.2f} | {row['new_route']} | "
+            f"{row['new_us']:.0f} | {row['ratio']:.2f} | {fl} | {row['new_route']} | "
             f"{row['max_rel_cost_gap']:.1e} |"
         )
     lines += ["", "## Whole processes (old: baseline source tree)", ""]
