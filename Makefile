@@ -92,6 +92,7 @@ docs: $(READY)
 
 lint: $(READY)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts
+	$(BIN)/ruff format --check src tests benchmarks workflow/scripts
 	$(BIN)/mypy
 	$(BIN)/python workflow/scripts/lint_workflow.py
 	$(BIN)/check-jsonschema --builtin-schema vendor.github-workflows .github/workflows/ci.yml

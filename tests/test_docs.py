@@ -356,9 +356,11 @@ def test_documented_lock_command_is_the_makefiles() -> None:
 
 def test_readme_census_verdict_is_the_committed_summary() -> None:
     summary = json.loads((REPO / "results/identification/laptop/summary.json").read_text())
-    block = README.read_text().split("<!-- identification:start -->")[1].split(
-        "<!-- identification:end -->"
-    )[0]
+    block = (
+        README.read_text()
+        .split("<!-- identification:start -->")[1]
+        .split("<!-- identification:end -->")[0]
+    )
     text = " ".join(block.split())
     assert f"{summary['cells']} cells, {summary['runs']} closed-loop runs" in text
     assert f"**{summary['consistent']['cells']}** readings" in text

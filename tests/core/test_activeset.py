@@ -276,9 +276,13 @@ def test_the_sign_bounds_bound_the_direct_terms_where_the_set_is_consistent(seed
         assert np.abs(s_in * y_in).max() <= maps.comp[0] * x_max + maps.comp[1]
         b = solver.qp.b(x)
         z, margin = solver._certify(maps, x, b, ul, consistent=True)
-        assert margin == max(maps.stat[0] * x_max + maps.stat[1], maps.eq[0] * x_max +
-                             maps.eq[1], maps.primal, maps.dual, maps.comp[0] * x_max +
-                             maps.comp[1])  # the set's constants decided
+        assert margin == max(
+            maps.stat[0] * x_max + maps.stat[1],
+            maps.eq[0] * x_max + maps.eq[1],
+            maps.primal,
+            maps.dual,
+            maps.comp[0] * x_max + maps.comp[1],
+        )  # the set's constants decided
         assert solver._kkt_at(maps, z, ul, b) <= margin
         z_old, old = solver._certify(maps, x, b, ul)  # the terms computed at the point
         assert (old <= POLISH_TOL) == (margin <= POLISH_TOL)
@@ -496,7 +500,7 @@ def test_a_hot_start_from_a_wrong_last_working_set_is_still_exact(
     states = _cen_states(c)
     hot.solve(states[0])
     assert hot._last_active is not None
-    for x0 in states[1 :: 7]:
+    for x0 in states[1::7]:
         hot._last_active = rng.random(hot._last_active.size) < rng.uniform(0.05, 0.6)
         a = hot.solve(x0)
         fresh = PlayerMPC(*args).solve(x0)

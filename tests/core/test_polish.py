@@ -289,6 +289,7 @@ def test_the_banded_schur_route_equals_the_sparse_lu_on_every_working_set(
         assert a is not None and c is not None
         np.testing.assert_array_equal(a[1], c[1])
         np.testing.assert_allclose(a[0], c[0], rtol=0, atol=1e-11 * (1 + np.abs(c[0]).max()))
+
     def banded(pol: ActiveSetPolisher) -> int:
         return sum(isinstance(ws.solve, functools.partial) for ws in pol._sets.values() if ws)
 

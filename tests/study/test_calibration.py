@@ -239,4 +239,3 @@ def test_the_committed_record_is_byte_stable() -> None:
     record = json.loads(text)
     assert not [k for k in record if "runtime" in k or k.endswith("_s")], sorted(record)
     assert stable_json(record) == text
-

@@ -95,9 +95,7 @@ def _open(page: Path, tmp_path: Path) -> tuple[dict[str, object], list[str], Pat
     assert proc.returncode == 0 and verdicts, f"no verdict from the harness:\n{proc.stderr[-3000:]}"
     m = re.search(re.escape(MARK) + r'(\{.*\})", source', verdicts[-1])
     assert m, verdicts[-1]
-    others = [
-        line for line in console if MARK not in line and not any(b in line for b in BENIGN)
-    ]
+    others = [line for line in console if MARK not in line and not any(b in line for b in BENIGN)]
     artifacts = os.environ.get("COAL_ARTIFACTS")
     if artifacts and shot.is_file():
         Path(artifacts).mkdir(parents=True, exist_ok=True)
@@ -121,7 +119,7 @@ def test_the_harness_reports_a_broken_image_and_a_console_error(tmp_path: Path) 
     """The check can fail: a page with a missing image and an error says so."""
     bad = tmp_path / "bad.html"
     bad.write_text(
-        '<!DOCTYPE html><html><head><title>bad</title></head><body>'
+        "<!DOCTYPE html><html><head><title>bad</title></head><body>"
         '<img src="missing.png"><script>console.error("boom")</script></body></html>'
     )
     verdict, others, _ = _open(bad, tmp_path)
@@ -132,7 +130,7 @@ def test_the_harness_reports_a_broken_image_and_a_console_error(tmp_path: Path) 
 def test_a_page_that_needs_the_network_fails_offline(tmp_path: Path) -> None:
     cdn = tmp_path / "cdn.html"
     cdn.write_text(
-        '<!DOCTYPE html><html><head><title>cdn</title>'
+        "<!DOCTYPE html><html><head><title>cdn</title>"
         '<script src="https://cdnjs.cloudflare.com/ajax/libs/require.js/2.1.10/require.min.js">'
         "</script></head><body><script>require([], () => 0)</script></body></html>"
     )

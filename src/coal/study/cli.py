@@ -111,9 +111,7 @@ def _check(args: argparse.Namespace) -> int:
         return 2
     comparisons = compare(rows, refs)
     failed = [c for c in comparisons if not c.passed]
-    report = report_markdown(
-        comparisons, args.table, args.references, report_only=args.report_only
-    )
+    report = report_markdown(comparisons, args.table, args.references, report_only=args.report_only)
     atomic_write_text(args.md, report)
     verdict = {
         "passed": not failed,
