@@ -8,7 +8,8 @@
   pays, Clarabel + polish above the size threshold, a bounded bank).
 
 Sections: per-solve CPU by player size on the states one COO(b) run really
-visits; a sequential-pairing and a random-pairing (10 seeds) sweep point and one
+visits, with its floor (the steps that fix a plan's bits, :func:`solve_floor`); a
+sequential-pairing and a random-pairing (10 seeds) sweep point and one
 ``coal run --scheme coo --cost b`` as whole processes (CPU and wall); the peak RSS
 of a laptop sweep chunk; the whole laptop sweep, chunked as the workflow runs it, wall
 and CPU; the scaling of CEN, DEC and COO(b) with the grid (time
